@@ -1,0 +1,334 @@
+"""The contracts between the host and its components.
+
+Every component kind a plugin can register is described here: what the host hands it and what it must
+hand back. Algorithms are batched over K seeds from the start (K = 1 is the plain case): each seed keeps
+its own environment, replay buffer, RNG streams and results, and only the arithmetic is shared.
+
+Array conventions: observations are float64 numpy arrays of shape (obs_dim,) for one environment and
+(K, obs_dim) for a batch; actions are float arrays in [-1, 1] of shape (K, action_dim).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
+
+
+class Params(BaseModel):
+    """Base of every component's parameter model: unknown keys are errors, values are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class NoParams(Params):
+    """For components without parameters."""
+
+
+# --------------------------------------------------------------------------------------------------
+# Environments
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """What an algorithm needs to know about a two-player environment."""
+
+    obs_dim: int
+    protagonist_action_dim: int
+    adversary_action_dim: int  # 0 when the environment has no adversary
+    horizon: int
+    gamma: float
+    adversary_axes: tuple[str, ...] = ()  # "body:axis" per adversary dimension, in action order
+    terminates_early: bool = False  # episodes may end before the horizon (e.g. quadruped upright <= 0)
+
+
+class TwoPlayerEnv(abc.ABC):
+    """One MuJoCo simulation shared by a protagonist (actuators) and an adversary (external forces).
+
+    Zero-sum: ``step`` returns the protagonist's reward r; the adversary's is -r. The adversary action
+    in [-1, 1] per declared axis is scaled to its bound and written to ``xfrc_applied`` for exactly one
+    control step. ``reset(seed)`` fully determines the initial state of the episode.
+    """
+
+    spec: EnvSpec
+
+    @abc.abstractmethod
+    def reset(self, seed: int) -> np.ndarray:
+        """Start an episode; clears every applied force; returns the flat observation."""
+
+    @abc.abstractmethod
+    def step(
+        self, protagonist_action: np.ndarray, adversary_action: np.ndarray | None
+    ) -> tuple[np.ndarray, float, bool, bool]:
+        """Advance one control step: (observation, protagonist reward, terminated, truncated).
+
+        ``adversary_action=None`` means no force. ``truncated`` is True at the horizon.
+        """
+
+    @abc.abstractmethod
+    def perturb(self, values: Mapping[str, float]) -> None:
+        """Set named robustness parameters (as declared for this environment) to the given values."""
+
+    @abc.abstractmethod
+    def restore(self) -> None:
+        """Restore every perturbed model value to its nominal value, exactly."""
+
+    def body_names(self) -> list[str]:
+        """Bodies an adversary may push (for validation messages)."""
+        return []
+
+    def close(self) -> None:
+        """Release the simulator."""
+
+
+EnvFactory = Callable[[], TwoPlayerEnv]
+
+
+Axis = Literal["x", "y", "z", "tx", "ty", "tz"]
+"""Adversary axes: force along world x/y/z (N) or torque about world x/y/z (N m)."""
+
+
+class AdversaryDecl(Params):
+    """Which bodies the adversary pushes, along which axes, and how hard."""
+
+    bodies: dict[str, tuple[Axis, ...]] = Field(
+        description="body name -> axes pushed at its centre of mass (x, y, z forces; tx, ty, tz torques)"
+    )
+    bound: PositiveFloat | dict[str, PositiveFloat] = Field(
+        1.0, description="bound per axis, one number or one per body; action [-1, 1] is scaled to it"
+    )
+
+    def bound_of(self, body: str) -> float:
+        return self.bound if isinstance(self.bound, float | int) else self.bound[body]
+
+
+class PerturbationDecl(Params):
+    """One robustness parameter of the evaluation: a physical model value set for a sweep or grid."""
+
+    kind: Literal["mass", "friction", "field"] = Field(
+        description="mass: a body's mass; friction: sliding friction of geoms; field: any MjModel field"
+    )
+    body: str | None = Field(None, description="mass: the body (field: the element name, if any)")
+    bodies: tuple[str, ...] | None = Field(
+        None, description="mass: several bodies set together (e.g. each arm of the acrobot)"
+    )
+    geoms: tuple[str, ...] | None = Field(None, description="friction: geoms to change (None: all geoms)")
+    field: str | None = Field(None, description="field: the MjModel field name, e.g. 'geom_friction'")
+    index: int | None = Field(None, description="field: the column of a 2-D field (e.g. 0 = sliding)")
+    inertia: bool = Field(
+        True, description="mass: scale the body's inertia with its mass (False: mass alone)"
+    )
+    mode: Literal["absolute", "scale"] = Field(
+        "absolute", description="absolute: values are the quantity itself; scale: factors of the nominal"
+    )
+    range: tuple[float, float] = Field(description="inclusive [low, high] of the evaluated values")
+    points: int = Field(11, ge=1, description="number of values, both ends included")
+
+    def values(self) -> np.ndarray:
+        return np.linspace(self.range[0], self.range[1], self.points)
+
+
+class EnvironmentDecl(Params):
+    """A fully resolved environment: what one environment component builds."""
+
+    id: str = Field(description="the name trials, tables and figures use, e.g. 'cheetah-run'")
+    component: str = Field(description="the environment component that builds it")
+    task: str = Field(description="dm_control 'domain/task', gymnasium id, or the component's own")
+    adversary: AdversaryDecl | None = None
+    robustness: dict[str, PerturbationDecl] = Field(default_factory=dict)
+    horizon: PositiveInt | None = Field(None, description="control steps per episode (default: budget)")
+    gamma: float = Field(0.99, gt=0, le=1, description="discount of the protagonist's return")
+    options: dict[str, Any] = Field(default_factory=dict, description="component-specific settings")
+
+
+@dataclass(frozen=True)
+class EnvironmentComponent:
+    """A task preset or a generic backend (``dm_control``, ``gymnasium``).
+
+    ``defaults`` is a partial EnvironmentDecl (as a dict) that a suite entry overrides key by key.
+    ``validate(decl)`` returns problems as (location path inside the entry, message) pairs; it may load
+    the model (e.g. to check body names). ``build(decl, horizon)`` makes one environment.
+    """
+
+    name: str
+    description: str
+    defaults: Mapping[str, Any]
+    build: Callable[[EnvironmentDecl, int], TwoPlayerEnv]
+    validate: Callable[[EnvironmentDecl], list[tuple[tuple[str | int, ...], str]]] | None = None
+    tags: tuple[str, ...] = ()
+
+
+# --------------------------------------------------------------------------------------------------
+# Curricula
+# --------------------------------------------------------------------------------------------------
+
+
+class Curriculum(abc.ABC):
+    """A teacher over one scalar per episode (a temperature, or a latent mapped to a force budget).
+
+    One instance per seed. The agent asks for the values of an iteration's episodes, reports
+    (value, discounted return) pairs back, and logs ``log_state()`` into the learning curve.
+    """
+
+    @abc.abstractmethod
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """The values for the next n episodes, shape (n,)."""
+
+    @abc.abstractmethod
+    def observe(self, values: np.ndarray, returns: np.ndarray) -> None:
+        """Report finished episodes: their values and discounted protagonist returns."""
+
+    def end_iteration(self, iteration: int) -> None:  # noqa: B027 - optional hook
+        """Called once after every training iteration (schedules that move with time use it)."""
+
+    @abc.abstractmethod
+    def mean(self) -> float:
+        """The current mean value (what the learning curve's adversary evaluation uses)."""
+
+    @abc.abstractmethod
+    def log_state(self) -> dict[str, float]:
+        """Scalars describing the current state (shape, mean, accepted, target reached...)."""
+
+    @abc.abstractmethod
+    def state_dict(self) -> dict[str, Any]: ...
+
+    @abc.abstractmethod
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+@dataclass(frozen=True)
+class CurriculumContext:
+    """What a curriculum factory is told about the trial."""
+
+    iterations: int
+    episodes_per_phase: int
+    gamma: float
+    horizon: int
+
+
+# --------------------------------------------------------------------------------------------------
+# Algorithms
+# --------------------------------------------------------------------------------------------------
+
+
+class Policy(Protocol):
+    """A batched policy over K environments (one per seed); obs augmentation happens inside."""
+
+    def act(self, obs: np.ndarray, deterministic: bool) -> np.ndarray:
+        """obs (K, obs_dim) -> actions (K, action_dim) in [-1, 1]."""
+        ...
+
+
+@dataclass(frozen=True)
+class Budget:
+    iterations: int
+    episodes_per_phase: int
+    horizon: int
+    checkpoint_every: int = 1
+
+
+@dataclass
+class AgentContext:
+    """Everything the host hands an algorithm when it builds a trial group."""
+
+    spec: EnvSpec
+    make_env: EnvFactory
+    seeds: Sequence[int]
+    budget: Budget
+    device: str = "cpu"
+    precision: str = "fp32"
+    curriculum: Callable[[], Curriculum] | None = None  # builds one fresh curriculum per seed
+    threads: int = 1
+
+
+class Agent(abc.ABC):
+    """A trial group in training: K seeds of one (environment, algorithm, variant)."""
+
+    @abc.abstractmethod
+    def train_iteration(self, iteration: int) -> list[dict[str, float]]:
+        """Run one training iteration for every seed; per seed, scalars for the learning curve."""
+
+    @abc.abstractmethod
+    def counters(self) -> list[dict[str, int]]:
+        """Per seed: {"env_steps": ..., "updates": ...} so far."""
+
+    @abc.abstractmethod
+    def protagonist(self) -> Policy:
+        """The protagonist as it is evaluated (QARL: temperature 0 appended)."""
+
+    def adversary(self) -> Policy | None:
+        """The trial's current adversary for evaluation, or None when it has none."""
+        return None
+
+    def curve_adversary(self) -> Policy | None:
+        """The adversary the learning curve evaluates against (default: ``adversary()``)."""
+        return self.adversary()
+
+    @abc.abstractmethod
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue bit for bit: nets, optimisers, buffers, curricula, RNGs."""
+
+    @abc.abstractmethod
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What an algorithm needs, checked at validate time."""
+
+    needs_adversary: bool = False  # trains against the environment's force adversary
+    uses_curriculum: bool = False  # accepts a curriculum
+    curriculum_required: bool = False
+    default_curriculum: str | None = None  # used when the suite names none
+    seed_batching: bool = False  # can train K seeds in one process
+    phases_per_iteration: int = 1  # env steps per iteration = phases * episodes_per_phase * horizon
+    updates_per_env_step: float = 1 / 3  # for the plan's estimate
+
+
+@dataclass(frozen=True)
+class AlgorithmComponent:
+    name: str
+    description: str
+    params: type[Params]
+    build: Callable[[Params, AgentContext], Agent]
+    capabilities: Capabilities = field(default_factory=Capabilities)
+    update_rate: Callable[[Params], float] | None = None  # gradient steps per env step, from params
+
+
+@dataclass(frozen=True)
+class CurriculumComponent:
+    name: str
+    description: str
+    params: type[Params]
+    build: Callable[[Params, CurriculumContext], Curriculum]
+
+
+@dataclass(frozen=True)
+class MetricComponent:
+    """A pure function over per-seed scores, shape (n_seeds,) -> float."""
+
+    name: str
+    description: str
+    fn: Callable[[np.ndarray], float]
+
+
+@dataclass(frozen=True)
+class ReporterComponent:
+    """Writes one kind of report output: fn(report_context) -> list of written paths."""
+
+    name: str
+    description: str
+    write: Callable[..., list[str]]
+    default: bool = True
+
+
+@dataclass(frozen=True)
+class ExecutorComponent:
+    name: str
+    description: str
+    make: Callable[..., Any]  # make(jobs: int) -> Executor (see qarl_bench.executor)

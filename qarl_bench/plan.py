@@ -1,0 +1,119 @@
+"""Trials: frozen, content-addressed units of work, and the plan's estimate of what they cost."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+from qarl_bench.api import EnvironmentDecl
+
+TRIAL_FORMAT = 1  # bump when the meaning of a stored trial changes
+
+
+def canonical_json(obj: Any) -> str:
+    """JSON with sorted keys and no whitespace: the same bytes in every process and on every machine."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False, default=str)
+
+
+def digest(obj: Any, n: int = 12) -> str:
+    return hashlib.sha256(canonical_json(obj).encode()).hexdigest()[:n]
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One seed of one (environment, algorithm, curriculum variant): what is trained and evaluated."""
+
+    suite: str
+    profile: str
+    environment: EnvironmentDecl
+    algorithm: str
+    algorithm_label: str
+    params: dict[str, Any]
+    curriculum: str | None
+    curriculum_label: str
+    curriculum_params: dict[str, Any]
+    seed: int
+    budget: dict[str, int]
+    precision: str
+    device: str
+    seed_batch: int | str
+    evaluation: dict[str, Any]
+    report: dict[str, Any] = field(default_factory=dict)
+    estimate: dict[str, int] = field(default_factory=dict, compare=False)
+
+    def training_config(self, with_seed: bool = True) -> dict[str, Any]:
+        """What determines the trained result. Execution details (device, batching) are not in it."""
+        config = {
+            "format": TRIAL_FORMAT,
+            "environment": self.environment.model_dump(mode="json"),
+            "algorithm": self.algorithm,
+            "params": self.params,
+            "curriculum": self.curriculum,
+            "curriculum_params": self.curriculum_params,
+            "budget": self.budget,
+            "precision": self.precision,
+        }
+        if with_seed:
+            config["seed"] = self.seed
+        return config
+
+    @cached_property
+    def id(self) -> str:
+        return digest(self.training_config())
+
+    @cached_property
+    def group_key(self) -> str:
+        """Trials that differ only by seed share it: they can be trained together."""
+        return digest(self.training_config(with_seed=False))
+
+    @cached_property
+    def evaluation_id(self) -> str:
+        return digest(self.evaluation)
+
+    @property
+    def env_id(self) -> str:
+        return self.environment.id
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "suite": self.suite,
+            "profile": self.profile,
+            **self.training_config(),
+            "algorithm_label": self.algorithm_label,
+            "curriculum_label": self.curriculum_label,
+            "device": self.device,
+            "seed_batch": self.seed_batch,
+            "evaluation": self.evaluation,
+            "evaluation_id": self.evaluation_id,
+            "report": self.report,
+        }
+
+
+@dataclass(frozen=True)
+class Plan:
+    suite: str
+    profile: str
+    file: str
+    file_hash: str
+    resolved: dict[str, Any]
+    trials: tuple[Trial, ...]
+
+    def totals(self) -> dict[str, int]:
+        keys = ("env_steps", "updates", "eval_env_steps")
+        return {k: sum(t.estimate.get(k, 0) for t in self.trials) for k in keys}
+
+
+def group_trials(trials: list[Trial], batch: int) -> list[list[Trial]]:
+    """Trials of the same group key in chunks of at most ``batch`` seeds, in a stable order."""
+    by_key: dict[str, list[Trial]] = {}
+    for t in trials:
+        by_key.setdefault(t.group_key, []).append(t)
+    groups = []
+    for members in by_key.values():
+        members = sorted(members, key=lambda t: t.seed)
+        groups += [members[i : i + batch] for i in range(0, len(members), batch)]
+    return groups

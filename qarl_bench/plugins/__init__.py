@@ -1,0 +1,1 @@
+"""The built-in components. Each module registers through the same hooks a third party uses."""

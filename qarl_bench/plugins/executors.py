@@ -1,0 +1,1 @@
+"""Built-in plugin module (to be filled)."""
