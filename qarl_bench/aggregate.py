@@ -1,0 +1,310 @@
+"""Aggregate statistics: pure functions over one array contract (as rliable's).
+
+Scores are ``dict[algorithm -> np.ndarray of shape (n_seeds, n_tasks)]``; NaN marks a missing score
+(a failed trial is missing, never zero) and is left out, never counted. Point metrics reduce the last
+axis; intervals are percentile intervals of a stratified bootstrap that resamples seeds within each
+task, from a seeded generator so that a report is reproducible.
+
+Robustness summaries reduce a sweep or grid of returns (the per-point return means of one seed) to
+one number per seed: mean, worst case, CVaR, and the area under the sweep.
+"""
+
+from __future__ import annotations
+
+import warnings
+import zlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import trim_mean
+
+Metric = Callable[[np.ndarray], "np.ndarray | float"]
+
+
+# --------------------------------------------------------------------------------------------------
+# Point metrics over the last axis
+# --------------------------------------------------------------------------------------------------
+
+
+def mean(x: np.ndarray) -> np.ndarray | float:
+    """Mean over the last axis, NaN left out: (..., n) -> (...); NaN where nothing is left."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(np.asarray(x, dtype=float), axis=-1)
+
+
+def median(x: np.ndarray) -> np.ndarray | float:
+    """Median over the last axis, NaN left out: (..., n) -> (...)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(np.asarray(x, dtype=float), axis=-1)
+
+
+def iqm(x: np.ndarray) -> np.ndarray | float:
+    """Interquartile mean over the last axis (``trim_mean(x, 0.25)``), NaN left out: (..., n) -> (...).
+
+    ``trim_mean`` cuts ``int(0.25 * n)`` values from each end: the plain mean below 4 values.
+    """
+    x = np.asarray(x, dtype=float)
+    if not np.isnan(x).any():
+        return trim_mean(x, 0.25, axis=-1) if x.shape[-1] else np.full(x.shape[:-1], np.nan)
+    flat = x.reshape(-1, x.shape[-1])
+    out = np.array([trim_mean(r[~np.isnan(r)], 0.25) if (~np.isnan(r)).any() else np.nan
+                    for r in flat])
+    return out.reshape(x.shape[:-1])[()]
+
+
+METRICS: dict[str, tuple[Metric, str]] = {
+    "mean": (mean, "mean over seeds"),
+    "median": (median, "median over seeds"),
+    "iqm": (iqm, "interquartile mean over seeds (the mean of the middle 50%, as rliable)"),
+}
+
+
+# --------------------------------------------------------------------------------------------------
+# Stratified bootstrap
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with its bootstrap confidence interval, and how many scores it rests on."""
+
+    estimate: float
+    low: float
+    high: float
+    n: int  # scores used (seeds x tasks present)
+    n_tasks: int  # tasks with at least one score
+
+
+def rng_for(seed: int, *key: str) -> np.random.Generator:
+    """A generator from a base seed and a label, so that each interval's draws are its own."""
+    return np.random.default_rng([seed, *(zlib.crc32(k.encode()) for k in key)])
+
+
+def columns(scores: np.ndarray) -> list[np.ndarray]:
+    """The present scores of each task: (n_seeds, n_tasks) -> n_tasks' arrays, empty ones dropped."""
+    scores = np.asarray(scores, dtype=float)
+    assert scores.ndim == 2, f"scores must be (n_seeds, n_tasks), got shape {scores.shape}"
+    cols = [scores[:, t][~np.isnan(scores[:, t])] for t in range(scores.shape[1])]
+    return [c for c in cols if len(c)]
+
+
+def _apply(fn: Metric, samples: np.ndarray) -> np.ndarray:
+    """fn over the rows of samples (reps, n) -> (reps,): one call when fn reduces the last axis."""
+    out = np.asarray(fn(samples), dtype=float)
+    if out.shape == samples.shape[:1]:
+        return out
+    return np.array([float(fn(row)) for row in samples])
+
+
+def _percentiles(stats: np.ndarray, confidence: float) -> tuple[float, float]:
+    tail = (1 - confidence) / 2 * 100
+    low, high = np.percentile(stats, [tail, 100 - tail])
+    return float(low), float(high)
+
+
+def interval(
+    scores: np.ndarray,
+    fn: Metric,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    rng: np.random.Generator | None = None,
+) -> Interval:
+    """fn of the pooled present scores, with a stratified-bootstrap CI.
+
+    scores: (n_seeds, n_tasks). The estimate is fn over every present score of every task (pooled,
+    as rliable's aggregate IQM); each bootstrap replicate resamples, with replacement, the present
+    seeds of each task separately. One task: the ordinary bootstrap over seeds.
+    """
+    cols = columns(scores)
+    n = sum(len(c) for c in cols)
+    if n == 0:
+        return Interval(np.nan, np.nan, np.nan, 0, 0)
+    estimate = float(fn(np.concatenate(cols)))
+    rng = rng if rng is not None else np.random.default_rng(0)
+    samples = np.concatenate([c[rng.integers(0, len(c), (reps, len(c)))] for c in cols], axis=1)
+    low, high = _percentiles(_apply(fn, samples), confidence)
+    return Interval(estimate, low, high, n, len(cols))
+
+
+def intervals(
+    scores: Mapping[str, np.ndarray],
+    fn: Metric,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> dict[str, Interval]:
+    """``interval`` per algorithm: {algorithm: (n_seeds, n_tasks)} -> {algorithm: Interval}.
+
+    Each algorithm's draws come from its own generator (seed, algorithm name): adding an algorithm
+    does not move the others' intervals.
+    """
+    return {
+        name: interval(s, fn, reps, confidence, rng_for(seed, name))
+        for name, s in sorted(scores.items())
+    }
+
+
+# --------------------------------------------------------------------------------------------------
+# Probability of improvement
+# --------------------------------------------------------------------------------------------------
+
+
+def _improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) + 0.5 P(X = Y) over all seed pairs: x (..., n_x), y (..., n_y) -> (...)."""
+    gt = x[..., :, None] > y[..., None, :]
+    eq = x[..., :, None] == y[..., None, :]
+    return (gt + 0.5 * eq).mean(axis=(-2, -1))
+
+
+def _paired_tasks(x: np.ndarray, y: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    assert x.ndim == y.ndim == 2 and x.shape[1] == y.shape[1], (
+        f"x and y must be (n_seeds, n_tasks) over the same tasks, got {x.shape} and {y.shape}"
+    )
+    pairs = [(x[:, t][~np.isnan(x[:, t])], y[:, t][~np.isnan(y[:, t])]) for t in range(x.shape[1])]
+    return [(a, b) for a, b in pairs if len(a) and len(b)]
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """P(X > Y) + 0.5 P(X = Y) over seed pairs, per task, averaged over tasks.
+
+    x: (n_x, n_tasks), y: (n_y, n_tasks) (seed counts may differ). Tasks where either side has no
+    score are left out; NaN when none is left.
+    """
+    pairs = _paired_tasks(x, y)
+    return float(np.mean([_improvement(a, b) for a, b in pairs])) if pairs else np.nan
+
+
+def probability_of_improvement_interval(
+    x: np.ndarray,
+    y: np.ndarray,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    rng: np.random.Generator | None = None,
+) -> Interval:
+    """``probability_of_improvement`` with a stratified-bootstrap CI (x and y resampled
+    independently within each task). x: (n_x, n_tasks), y: (n_y, n_tasks)."""
+    pairs = _paired_tasks(x, y)
+    if not pairs:
+        return Interval(np.nan, np.nan, np.nan, 0, 0)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    stats = np.zeros(reps)
+    for a, b in pairs:
+        stats += _improvement(a[rng.integers(0, len(a), (reps, len(a)))],
+                              b[rng.integers(0, len(b), (reps, len(b)))])
+    low, high = _percentiles(stats / len(pairs), confidence)
+    n = sum(len(a) + len(b) for a, b in pairs)
+    return Interval(probability_of_improvement(x, y), low, high, n, len(pairs))
+
+
+# --------------------------------------------------------------------------------------------------
+# Normalisation
+# --------------------------------------------------------------------------------------------------
+
+
+def normalise(
+    scores: Mapping[str, np.ndarray], reference: np.ndarray, zero: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """Scores relative to a reference per task: (score - zero) / (reference mean - zero).
+
+    scores: {algorithm: (n_seeds, n_tasks)}; reference: (n_ref_seeds, n_tasks), e.g. SAC's nominal
+    returns, averaged over its present seeds; zero: (n_tasks,) or None (0: score / reference mean).
+    A task whose reference mean is missing or equals zero becomes NaN (missing), not infinite.
+    """
+    ref = mean(np.asarray(reference, dtype=float).T)
+    ref = np.atleast_1d(ref)
+    base = np.zeros_like(ref) if zero is None else np.asarray(zero, dtype=float)
+    scale = ref - base
+    scale = np.where(np.isfinite(scale) & (scale != 0), scale, np.nan)
+    return {name: (np.asarray(s, dtype=float) - base) / scale for name, s in sorted(scores.items())}
+
+
+# --------------------------------------------------------------------------------------------------
+# Robustness summaries over a sweep or grid
+# --------------------------------------------------------------------------------------------------
+
+
+def _nan_rows(returns: np.ndarray, axes: tuple[int, ...]) -> np.ndarray:
+    return np.isnan(returns).any(axis=axes)
+
+
+def worst_case(returns: np.ndarray) -> np.ndarray | float:
+    """The lowest return over the points: (..., n_points) -> (...); NaN if any point is missing."""
+    return np.min(np.asarray(returns, dtype=float), axis=-1)
+
+
+def cvar(returns: np.ndarray, alpha: float) -> np.ndarray | float:
+    """Conditional value at risk: the mean of the worst alpha-fraction of the points.
+
+    returns: (..., n_points) -> (...). With m = alpha * n_points, the worst floor(m) points count
+    fully and the next one by m - floor(m) (the exact lower-tail mean of the points' uniform
+    distribution); alpha * n_points <= 1 gives the worst case, alpha = 1 the mean. NaN if any point
+    is missing.
+    """
+    if not 0 < alpha <= 1:
+        raise ValueError(f"the CVaR level must be in (0, 1], got {alpha}")
+    x = np.asarray(returns, dtype=float)
+    n = x.shape[-1]
+    m = round(alpha * n, 9)
+    weights = np.clip(m - np.arange(n), 0.0, 1.0)  # 1, 1, ..., m - floor(m), 0, ...
+    out = (np.sort(x, axis=-1) * weights).sum(axis=-1) / m
+    return np.where(_nan_rows(x, (-1,)), np.nan, out)[()]
+
+
+def sweep_area(values: np.ndarray, returns: np.ndarray) -> np.ndarray | float:
+    """Area under the sweep by the trapezoid rule, divided by the parameter range.
+
+    values: (n_points,) increasing parameter values; returns: (..., n_points) -> (...). The result is
+    the average return over the range (one point: that point's return).
+    """
+    v = np.asarray(values, dtype=float)
+    x = np.asarray(returns, dtype=float)
+    if len(v) == 1 or v[-1] == v[0]:
+        return np.mean(x, axis=-1)
+    return np.trapezoid(x, v, axis=-1) / (v[-1] - v[0])
+
+
+def grid_area(values_1: np.ndarray, values_2: np.ndarray, returns: np.ndarray) -> np.ndarray | float:
+    """Volume under the grid (trapezoid rule in both parameters) divided by the area of the ranges.
+
+    values_1: (n1,), values_2: (n2,); returns: (..., n1, n2) -> (...).
+    """
+    x = np.asarray(returns, dtype=float)
+    inner = sweep_area(values_2, x)  # (..., n1)
+    return sweep_area(values_1, inner)
+
+
+def robustness_summary(
+    values: np.ndarray, returns: np.ndarray, alpha: float
+) -> dict[str, np.ndarray | float]:
+    """mean, worst case, CVaR(alpha) and normalised area of a sweep.
+
+    values: (n_points,); returns: (..., n_points) -> each summary (...).
+    """
+    x = np.asarray(returns, dtype=float)
+    return {
+        "mean": np.mean(x, axis=-1),
+        "worst": worst_case(x),
+        "cvar": cvar(x, alpha),
+        "area": sweep_area(values, x),
+    }
+
+
+def grid_summary(
+    values_1: np.ndarray, values_2: np.ndarray, returns: np.ndarray, alpha: float
+) -> dict[str, np.ndarray | float]:
+    """mean, worst case, CVaR(alpha) over the grid's cells and its normalised volume.
+
+    values_1: (n1,), values_2: (n2,); returns: (..., n1, n2) -> each summary (...).
+    """
+    x = np.asarray(returns, dtype=float)
+    flat = x.reshape(*x.shape[:-2], -1)
+    return {
+        "mean": np.mean(flat, axis=-1),
+        "worst": worst_case(flat),
+        "cvar": cvar(flat, alpha),
+        "area": grid_area(values_1, values_2, x),
+    }
