@@ -110,8 +110,9 @@ class AdversaryDecl(Params):
 class PerturbationDecl(Params):
     """One robustness parameter of the evaluation: a physical model value set for a sweep or grid."""
 
-    kind: Literal["mass", "friction", "field"] = Field(
-        description="mass: a body's mass; friction: sliding friction of geoms; field: any MjModel field"
+    kind: Literal["mass", "friction", "field", "option"] = Field(
+        description="mass: a body's mass; friction: sliding friction of geoms; field: any MjModel field;"
+        " option: a setting of the environment itself, named by 'field' (e.g. 'wind')"
     )
     body: str | None = Field(None, description="mass: the body (field: the element name, if any)")
     bodies: tuple[str, ...] | None = Field(
