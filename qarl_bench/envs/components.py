@@ -1,0 +1,114 @@
+"""The environment components: the two generic backends and every preset, with build and validate.
+
+``validate(decl)`` loads the model (once per task, cached) and reports every unknown task, option,
+body, geom or field as (path inside the environment entry, message listing the valid names).
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+
+import mujoco
+
+from qarl_bench.api import EnvironmentComponent, EnvironmentDecl, TwoPlayerEnv
+from qarl_bench.envs import dm_control_env, gymnasium_env
+from qarl_bench.envs.dm_control_env import DmControlEnv
+from qarl_bench.envs.forces import adversary_problems
+from qarl_bench.envs.gymnasium_env import GymnasiumEnv
+from qarl_bench.envs.navigation import NavigationEnv
+from qarl_bench.envs.perturbation import body_names, perturbation_problems
+from qarl_bench.envs.presets import dm_control_presets, gymnasium_presets
+from qarl_bench.errors import UserError, did_you_mean
+
+Problems = list[tuple[tuple[str | int, ...], str]]
+
+
+def _dm_class(task: str) -> type[DmControlEnv]:
+    return NavigationEnv if task == "quadruped/reach_goal" else DmControlEnv
+
+
+@cache
+def _dm_model(task: str) -> mujoco.MjModel:
+    return dm_control_env.load_suite_env(task).physics.model.ptr
+
+
+@cache
+def _gym_model(env_id: str, options_json: str) -> mujoco.MjModel:
+    env = gymnasium_env.make_unwrapped(env_id, json.loads(options_json))
+    model = env.model
+    env.close()
+    return model
+
+
+def _model_problems(decl: EnvironmentDecl, model: mujoco.MjModel, options: tuple[str, ...]) -> Problems:
+    problems: Problems = []
+    if decl.adversary is not None:
+        problems += adversary_problems(decl.adversary, body_names(model)[1:])
+    return problems + perturbation_problems(model, decl.robustness, options)
+
+
+def validate_dm_control(decl: EnvironmentDecl) -> Problems:
+    problem = dm_control_env.task_problem(decl.task)
+    if problem:
+        return [(("task",), problem)]
+    cls = _dm_class(decl.task)
+    problems: Problems = [
+        (("options", key), f"unknown option {key!r}{did_you_mean(key, cls.OPTIONS)}; options of "
+         f"{decl.task}: " + ", ".join(f"{k} ({v})" for k, v in cls.OPTIONS.items()))
+        for key in decl.options if key not in cls.OPTIONS
+    ]
+    if cls is NavigationEnv and decl.adversary is not None and decl.options.get(
+        "wind_max", 600.0
+    ) > 0:
+        problems.append((("adversary",), "the wind task's adversary is the wind: declare no "
+                         "adversary, or set options.wind_max: 0 to push bodies instead"))
+    return problems + _model_problems(decl, _dm_model(decl.task), cls.options)
+
+
+def validate_gymnasium(decl: EnvironmentDecl) -> Problems:
+    problem = gymnasium_env.id_problem(decl.task)
+    if problem:
+        return [(("task",), problem)]
+    try:
+        model = _gym_model(decl.task, json.dumps(decl.options, sort_keys=True))
+    except UserError as exc:
+        return [(("options",), str(exc))]
+    return _model_problems(decl, model, GymnasiumEnv.options)
+
+
+def build_dm_control(decl: EnvironmentDecl, horizon: int) -> TwoPlayerEnv:
+    return _dm_class(decl.task)(decl, horizon)
+
+
+def build_gymnasium(decl: EnvironmentDecl, horizon: int) -> TwoPlayerEnv:
+    return GymnasiumEnv(decl, horizon)
+
+
+def environment_components() -> list[EnvironmentComponent]:
+    """The backends first, then every preset (dm_control, then gymnasium)."""
+    components = [
+        EnvironmentComponent(
+            name="dm_control",
+            description="any dm_control suite task ('domain/task') with a declared force adversary",
+            defaults={"component": "dm_control"},
+            build=build_dm_control, validate=validate_dm_control, tags=("dm_control", "backend"),
+        ),
+        EnvironmentComponent(
+            name="gymnasium",
+            description="any gymnasium MuJoCo environment (its id) with a declared force adversary",
+            defaults={"component": "gymnasium"},
+            build=build_gymnasium, validate=validate_gymnasium, tags=("gymnasium", "backend"),
+        ),
+    ]
+    for name, (defaults, description) in dm_control_presets().items():
+        components.append(EnvironmentComponent(
+            name=name, description=description, defaults=defaults, build=build_dm_control,
+            validate=validate_dm_control, tags=("dm_control", "paper"),
+        ))
+    for name, (defaults, description) in gymnasium_presets().items():
+        components.append(EnvironmentComponent(
+            name=name, description=description, defaults=defaults, build=build_gymnasium,
+            validate=validate_gymnasium, tags=("gymnasium", "rarl"),
+        ))
+    return components

@@ -1,0 +1,107 @@
+"""The dm_control backend: a suite task (or one of ours) driven as a two-player environment.
+
+One control step is the suite's own step (``before_step``, ``n_sub_steps`` physics steps,
+``after_step``, reward, observation) without its TimeStep bookkeeping; the suite's time limit is
+replaced by the horizon. The observation is the task's observation dict flattened in the task's key
+order. ``reset(seed)`` reseeds the task's RandomState, which is all the randomness a suite task has.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+from dm_control import suite
+from dm_control.rl import control
+from dm_control.suite.base import Task
+
+from qarl_bench.api import EnvironmentDecl
+from qarl_bench.envs.base import MujocoTwoPlayerEnv
+from qarl_bench.envs.dm_tasks import EXTRA_TASKS
+from qarl_bench.errors import UserError, did_you_mean
+
+# Tasks ended early: quadruped episodes stop once the torso is no longer upright (PAPER.md).
+UPRIGHT_TERMINATION = ("quadruped",)
+
+
+@cache
+def known_tasks() -> tuple[str, ...]:
+    return tuple(sorted({f"{d}/{t}" for d, t in suite.ALL_TASKS} | set(EXTRA_TASKS)))
+
+
+def task_problem(task: str) -> str | None:
+    """None when ``task`` names a dm_control task, else a message listing the valid ones."""
+    if task in known_tasks():
+        return None
+    domain = task.split("/", 1)[0]
+    domains = sorted({t.split("/")[0] for t in known_tasks()})
+    if domain in domains:
+        valid = [t for t in known_tasks() if t.startswith(domain + "/")]
+        return (f"unknown dm_control task {task!r}{did_you_mean(task, valid)}; tasks of {domain}: "
+                + ", ".join(valid))
+    return (f"unknown dm_control task {task!r}{did_you_mean(task, known_tasks())} (give "
+            "'domain/task'); valid tasks: " + ", ".join(known_tasks()))
+
+
+def load_suite_env(task: str, seed: int = 0) -> control.Environment:
+    """The suite's Environment for 'domain/task' without a time limit."""
+    problem = task_problem(task)
+    if problem:
+        raise UserError(problem)
+    if task in EXTRA_TASKS:
+        return EXTRA_TASKS[task](random=seed)
+    domain, name = task.split("/")
+    return suite.load(domain, name, task_kwargs={"random": seed, "time_limit": float("inf")})
+
+
+def flatten(observation) -> np.ndarray:
+    return np.concatenate([np.ravel(v) for v in observation.values()], dtype=np.float64)
+
+
+class DmControlEnv(MujocoTwoPlayerEnv):
+    OPTIONS = {"upright_termination": "end the episode once the torso's upright <= this value "
+               "(quadruped default 0.0; null: never)"}
+
+    def __init__(self, decl: EnvironmentDecl, horizon: int):
+        unknown = sorted(set(decl.options) - set(self.OPTIONS))
+        if unknown:
+            raise UserError(f"unknown dm_control option(s) {unknown}; valid: {sorted(self.OPTIONS)}")
+        self._env = load_suite_env(decl.task)
+        self.physics = self._env.physics
+        self.task: Task = self._env.task
+        self._n_sub_steps = self._env._n_sub_steps
+        # Only tasks that override it can end an episode; skipping the call saves a step's overhead.
+        self._termination = type(self.task).get_termination is not Task.get_termination
+        domain = decl.task.split("/")[0]
+        default = 0.0 if domain in UPRIGHT_TERMINATION else None
+        self._upright_below = decl.options.get("upright_termination", default)
+        spec = self._env.action_spec()
+        obs = flatten(self.task.get_observation(self.physics))
+        self._setup(
+            decl, horizon, self.physics.model.ptr, self.physics.data.ptr, obs.size,
+            spec.minimum, spec.maximum,
+            terminates_early=self._termination or self._upright_below is not None,
+            adversary_axes=self._adversary_axes(),
+        )
+
+    def _adversary_axes(self) -> tuple[str, ...] | None:
+        return None  # the declared force adversary's
+
+    def _reset_sim(self, seed: int) -> np.ndarray:
+        self.task.random.seed(seed)
+        return flatten(self._env.reset().observation)
+
+    def _step_sim(self, action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        task, physics = self.task, self.physics
+        task.before_step(action, physics)
+        physics.step(self._n_sub_steps)
+        task.after_step(physics)
+        reward = float(task.get_reward(physics))
+        obs = flatten(task.get_observation(physics))
+        terminated = self._termination and task.get_termination(physics) is not None
+        if self._upright_below is not None:
+            terminated = terminated or physics.torso_upright() <= self._upright_below
+        return obs, reward, bool(terminated)
+
+    def close(self) -> None:
+        self._env.close()

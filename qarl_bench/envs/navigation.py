@@ -1,0 +1,124 @@
+"""The navigation task: dm_control's quadruped walks to a goal at (10, 0) through a patch of wind.
+
+Task ``quadruped/reach_goal``: the suite's quadruped model (floor enlarged) with a goal sphere at
+(10, 0) and, for show, the wind patch; the quadruped starts at the origin, upright, with a random
+heading. Observation: the suite quadruped's (egocentric_state, torso_velocity, torso_upright, imu,
+force_torque) then ``goal``, the goal's position in the torso frame. Reward per step:
+``upright * 5 * exp(-0.2 * d)``, with ``upright`` the suite's upright reward in [0, 1] and ``d`` the
+horizontal distance from the torso to the goal. Success: final ``d`` < 1 m (``success()``).
+
+Wind (``NavigationEnv``, option ``wind_max`` > 0): a 1-D adversary whose action a in [-1, 1] is the
+wind ``(a + 1) / 2 * wind_max`` newtons in total, split evenly over all 17 bodies along world +y, and
+acting only while the torso's x is inside ``wind_patch`` (default [4, 8]). The robustness option
+``wind`` adds a constant wind of that many newtons (total) under the same rule, for the evaluation's
+wind sweep without an adversary.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+from dm_control.rl import control
+from dm_control.suite import base, common, quadruped
+from lxml import etree
+
+from qarl_bench.api import EnvironmentDecl
+from qarl_bench.envs.dm_control_env import DmControlEnv
+from qarl_bench.errors import UserError
+
+GOAL = (10.0, 0.0)
+WIND_PATCH = (4.0, 8.0)
+WIND_MAX = 600.0
+SUCCESS_DISTANCE = 1.0
+
+
+def _model_xml() -> bytes:
+    root = etree.XML(quadruped.make_model(floor_size=20), etree.XMLParser(remove_blank_text=True))
+    world = root.find("worldbody")
+    etree.SubElement(world, "site", name="goal", type="sphere", size="1",
+                     pos=f"{GOAL[0]} {GOAL[1]} 0.5", rgba="0 .8 0 .3")
+    lo, hi = WIND_PATCH
+    etree.SubElement(world, "site", name="wind_patch", type="box", size=f"{(hi - lo) / 2} 3 .01",
+                     pos=f"{(hi + lo) / 2} 0 .01", rgba=".5 .5 1 .2")
+    return etree.tostring(root, pretty_print=True)
+
+
+class ReachGoal(base.Task):
+    """Walk to the goal sphere; reward falls off exponentially with the distance to it."""
+
+    def initialize_episode(self, physics):
+        heading = self.random.uniform(0, 2 * np.pi)
+        orientation = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
+        quadruped._find_non_contacting_height(physics, orientation)
+        super().initialize_episode(physics)
+
+    def get_observation(self, physics):
+        obs = collections.OrderedDict(quadruped._common_observations(physics))
+        torso_frame = physics.named.data.xmat["torso"].reshape(3, 3)
+        to_goal = physics.named.data.site_xpos["goal"] - physics.named.data.xpos["torso"]
+        obs["goal"] = to_goal.dot(torso_frame)
+        return obs
+
+    def get_reward(self, physics):
+        return quadruped._upright_reward(physics) * 5.0 * np.exp(-0.2 * goal_distance(physics))
+
+
+def goal_distance(physics) -> float:
+    return float(np.linalg.norm(physics.named.data.xpos["torso"][:2] - np.asarray(GOAL)))
+
+
+def reach_goal(random=None, time_limit=float("inf")) -> control.Environment:
+    physics = quadruped.Physics.from_xml_string(_model_xml(), common.ASSETS)
+    return control.Environment(physics, ReachGoal(random=random), time_limit=time_limit,
+                               control_timestep=0.02)
+
+
+class NavigationEnv(DmControlEnv):
+    """``quadruped/reach_goal`` with the wind adversary and the ``wind`` robustness option."""
+
+    OPTIONS = {
+        **DmControlEnv.OPTIONS,
+        "wind_max": f"total wind (N) at adversary action +1; 0: no wind adversary ({WIND_MAX})",
+        "wind_patch": f"[low, high] of the torso's x where the wind blows ({list(WIND_PATCH)})",
+    }
+    options = ("wind",)
+
+    def __init__(self, decl: EnvironmentDecl, horizon: int):
+        self._wind_max = float(decl.options.get("wind_max", WIND_MAX))
+        self._patch = tuple(float(x) for x in decl.options.get("wind_patch", WIND_PATCH))
+        if self._wind_max > 0 and decl.adversary is not None:
+            raise UserError("the wind task's adversary is the wind: declare no 'adversary' "
+                            "(or set options.wind_max: 0)")
+        self._wind_level = 0.0  # the "wind" robustness option, N in total
+        super().__init__(decl, horizon)
+        self._torso = self.physics.model.name2id("torso", "body")
+
+    def _adversary_axes(self) -> tuple[str, ...] | None:
+        return ("wind:y",) if self._wind_max > 0 else None
+
+    def _set_option(self, name: str, value: float | None) -> None:
+        if name != "wind":
+            raise KeyError(name)
+        self._wind_level = 0.0 if value is None else value
+
+    def _apply_adversary(self, adversary_action: np.ndarray | None) -> None:
+        if self._wind_max <= 0:
+            super()._apply_adversary(adversary_action)
+            wind = self._wind_level
+        else:
+            wind = self._wind_level
+            if adversary_action is not None:
+                a = float(np.clip(adversary_action[0], -1.0, 1.0))
+                wind += (a + 1.0) / 2.0 * self._wind_max
+        lo, hi = self._patch
+        inside = lo <= self.data.xpos[self._torso, 0] <= hi
+        bodies = self.model.nbody - 1
+        self.data.xfrc_applied[1:, 1] = wind / bodies if inside else 0.0
+
+    def goal_distance(self) -> float:
+        return goal_distance(self.physics)
+
+    def success(self) -> bool:
+        """The episode's success criterion, read at its end: the torso within 1 m of the goal."""
+        return self.goal_distance() < SUCCESS_DISTANCE
