@@ -58,11 +58,13 @@ def validate_dm_control(decl: EnvironmentDecl) -> Problems:
          f"{decl.task}: " + ", ".join(f"{k} ({v})" for k, v in cls.OPTIONS.items()))
         for key in decl.options if key not in cls.OPTIONS
     ]
-    if cls is NavigationEnv and decl.adversary is not None and decl.options.get(
-        "wind_max", 600.0
-    ) > 0:
-        problems.append((("adversary",), "the wind task's adversary is the wind: declare no "
-                         "adversary, or set options.wind_max: 0 to push bodies instead"))
+    if cls is NavigationEnv and decl.options.get("wind") and decl.adversary is None:
+        problems.append((("options", "wind"), "the wind needs an adversary: the bodies and axes it "
+                         "pushes (e.g. every body: [y])"))
+    winds = [n for n, p in decl.robustness.items() if p.kind == "option" and p.field == "wind"]
+    if winds and not decl.options.get("wind"):
+        problems += [(("robustness", n, "field"), "the wind option needs options.wind: true")
+                     for n in winds]
     return problems + _model_problems(decl, _dm_model(decl.task), cls.options)
 
 

@@ -7,11 +7,12 @@ force_torque) then ``goal``, the goal's position in the torso frame. Reward per 
 ``upright * 5 * exp(-0.2 * d)``, with ``upright`` the suite's upright reward in [0, 1] and ``d`` the
 horizontal distance from the torso to the goal. Success: final ``d`` < 1 m (``success()``).
 
-Wind (``NavigationEnv``, option ``wind_max`` > 0): a 1-D adversary whose action a in [-1, 1] is the
-wind ``(a + 1) / 2 * wind_max`` newtons in total, split evenly over all 17 bodies along world +y, and
-acting only while the torso's x is inside ``wind_patch`` (default [4, 8]). The robustness option
-``wind`` adds a constant wind of that many newtons (total) under the same rule, for the evaluation's
-wind sweep without an adversary.
+Wind (``NavigationEnv``, option ``wind: true``): the declared adversary becomes one wind. Its action
+is one number a in [-1, 1]; every declared (body, axis) is pushed with ``(a + 1) / 2`` times its bound,
+and only while the torso's x is inside ``wind_patch`` (default [4, 8]). The paper's wind pushes all 17
+bodies along +y with 600 N in total (preset ``quadruped-navigation-wind``: bound 600 / 17 per body).
+The robustness option ``wind`` adds a constant wind of that many newtons in total, split evenly over
+the same entries under the same rule: the evaluation's wind sweep without an adversary.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from qarl_bench.errors import UserError
 
 GOAL = (10.0, 0.0)
 WIND_PATCH = (4.0, 8.0)
-WIND_MAX = 600.0
+WIND_TOTAL = 600.0  # N, the paper's wind at adversary action +1
 SUCCESS_DISTANCE = 1.0
 
 
@@ -75,46 +76,50 @@ def reach_goal(random=None, time_limit=float("inf")) -> control.Environment:
 
 
 class NavigationEnv(DmControlEnv):
-    """``quadruped/reach_goal`` with the wind adversary and the ``wind`` robustness option."""
+    """``quadruped/reach_goal``, optionally with the wind adversary and the ``wind`` robustness option."""
 
     OPTIONS = {
         **DmControlEnv.OPTIONS,
-        "wind_max": f"total wind (N) at adversary action +1; 0: no wind adversary ({WIND_MAX})",
-        "wind_patch": f"[low, high] of the torso's x where the wind blows ({list(WIND_PATCH)})",
+        "wind": "true: the adversary is one wind pushing every declared axis at once, one-sided, only "
+                "inside the wind patch (default false: an ordinary force adversary)",
+        "wind_patch": f"[low, high] of the torso's x where the wind blows (default {list(WIND_PATCH)})",
     }
     options = ("wind",)
 
     def __init__(self, decl: EnvironmentDecl, horizon: int):
-        self._wind_max = float(decl.options.get("wind_max", WIND_MAX))
+        self._wind = bool(decl.options.get("wind", False))
         self._patch = tuple(float(x) for x in decl.options.get("wind_patch", WIND_PATCH))
-        if self._wind_max > 0 and decl.adversary is not None:
-            raise UserError("the wind task's adversary is the wind: declare no 'adversary' "
-                            "(or set options.wind_max: 0)")
+        if self._wind and decl.adversary is None:
+            raise UserError("options.wind needs an adversary: the bodies and axes the wind pushes")
         self._wind_level = 0.0  # the "wind" robustness option, N in total
+        if self._wind:
+            axes = sorted({a for axes in decl.adversary.bodies.values() for a in axes})
+            self._wind_label = "wind:" + "+".join(axes)
         super().__init__(decl, horizon)
         self._torso = self.physics.model.name2id("torso", "body")
 
     def _adversary_axes(self) -> tuple[str, ...] | None:
-        return ("wind:y",) if self._wind_max > 0 else None
+        return (self._wind_label,) if self._wind else None
 
     def _set_option(self, name: str, value: float | None) -> None:
-        if name != "wind":
-            raise KeyError(name)
+        if name != "wind" or not self._wind:
+            raise KeyError(f"{name!r} (the wind option needs options.wind: true)")
         self._wind_level = 0.0 if value is None else value
 
     def _apply_adversary(self, adversary_action: np.ndarray | None) -> None:
-        if self._wind_max <= 0:
+        if not self._wind:
             super()._apply_adversary(adversary_action)
-            wind = self._wind_level
-        else:
-            wind = self._wind_level
-            if adversary_action is not None:
-                a = float(np.clip(adversary_action[0], -1.0, 1.0))
-                wind += (a + 1.0) / 2.0 * self._wind_max
+            return
+        forces = self.forces
         lo, hi = self._patch
-        inside = lo <= self.data.xpos[self._torso, 0] <= hi
-        bodies = self.model.nbody - 1
-        self.data.xfrc_applied[1:, 1] = wind / bodies if inside else 0.0
+        if not lo <= self.data.xpos[self._torso, 0] <= hi:
+            self._xfrc_flat[forces.flat_index] = 0.0
+            return
+        push = self._wind_level / forces.dim
+        if adversary_action is not None:
+            level = (float(np.clip(adversary_action[0], -1.0, 1.0)) + 1.0) / 2.0
+            push = push + level * forces.scale
+        self._xfrc_flat[forces.flat_index] = push
 
     def goal_distance(self) -> float:
         return goal_distance(self.physics)

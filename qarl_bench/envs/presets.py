@@ -84,6 +84,7 @@ _GYM: dict[str, tuple[str, list[str], list[str], str]] = {
     "gym-swimmer-torso": ("Swimmer-v5", ["torso"], ["x", "y", "tz"], "torso"),
 }
 RARL_BOUND = 5.0
+WIND_TOTAL = 600.0  # N
 
 
 def dm_control_presets() -> dict[str, tuple[dict[str, Any], str]]:
@@ -92,15 +93,19 @@ def dm_control_presets() -> dict[str, tuple[dict[str, Any], str]]:
     for name, (task, bodies, axes, bound, robustness, description) in _DM.items():
         defaults = {"id": name, "component": "dm_control", "task": task,
                     "adversary": _adversary(bodies, axes, bound), "robustness": robustness}
-        if task == "quadruped/reach_goal":
-            defaults["options"] = {"wind_max": 0.0}
         out[name] = (defaults, description)
+    # The wind pushes every body along +y; 600 N in total split evenly (see navigation.py).
+    bodies = ["torso"] + [f"{part}_{leg}" for leg in ("front_left", "front_right", "back_right",
+                                                      "back_left")
+                          for part in ("hip", "knee", "ankle", "toe")]
     out["quadruped-navigation-wind"] = (
         {"id": "quadruped-navigation-wind", "component": "dm_control",
-         "task": "quadruped/reach_goal", "options": {"wind_max": 600.0},
-         "robustness": {"wind": {"kind": "option", "field": "wind", "range": [0.0, 2400.0],
-                                 "points": 11}}},
-        "quadruped-navigation-wind (reach a goal at (10, 0) against 0-600 N wind in x in [4, 8])",
+         "task": "quadruped/reach_goal", "options": {"wind": True},
+         "adversary": _adversary(bodies, ["y"], WIND_TOTAL / len(bodies)),
+         "robustness": {"wind": {"kind": "option", "field": "wind",
+                                 "range": [0.0, 4 * WIND_TOTAL], "points": 11}}},
+        "quadruped-navigation-wind (reach a goal at (10, 0) against up to 600 N of +y wind "
+        "in x in [4, 8])",
     )
     return out
 
