@@ -19,6 +19,8 @@ MAX_ALIASES = 100
 MAX_NODES = 200_000
 
 Path_ = tuple[str | int, ...]
+SAFE_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("str", "int", "float", "bool", "null", "seq", "map",
+                                                  "merge")}
 
 
 @dataclass
@@ -64,6 +66,9 @@ class _Builder:
         if self.nodes > MAX_NODES:
             raise SuiteError([Problem(self.file, 1, 1, f"document has more than {MAX_NODES} nodes")])
         self.doc.positions[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+        if node.tag not in SAFE_TAGS:
+            raise self._error(node, f"unsupported tag {node.tag.replace('tag:yaml.org,2002:', '!!')!r}"
+                                    " (suites hold plain data only)")
         if isinstance(node, yaml.MappingNode):
             out: dict[Any, Any] = {}
             for key_node, value_node in node.value:

@@ -60,7 +60,8 @@ def pydantic_problems(
     doc: Located, exc: ValidationError, data: Any, prefix: Loc, model: type[BaseModel] | None = None
 ) -> list[Problem]:
     """Map a pydantic error to located, actionable problems (unknown keys with a did-you-mean)."""
-    problems = []
+    problems: list[Problem] = []
+    unions: dict[Loc, int] = {}
     for err in exc.errors():
         loc, value, found = _walk(data, tuple(err["loc"]))
         full = prefix + loc
@@ -82,6 +83,12 @@ def pydantic_problems(
             if msg.startswith("Value error, "):
                 msg = msg[len("Value error, "):]
             shown = f" (got {_describe(value)})" if found and not isinstance(value, dict | list) else ""
+            other = unions.get(full)
+            if other is not None:  # one line per value: the branches of a union read as "or"
+                problems[other] = doc.problem(full, problems[other].message.removesuffix(shown)
+                                              + f"; or {msg}{shown}")
+                continue
+            unions[full] = len(problems)
             problems.append(doc.problem(full, f"{field}: {msg}{shown}"))
     return problems
 
@@ -298,6 +305,7 @@ class Resolver:
                         self.fail(("profiles", name, k), f"unknown key {k!r} in profile {name!r}"
                                   f"{did_you_mean(k, Suite.model_fields)}", key=True)
         if suite is None:
+            self._lenient(data)
             raise SuiteError(self.problems)
         self.suite_curricula = {k: v.model_dump() for k, v in suite.curricula.items()}
         envs = [self.environment(i, e) for i, e in enumerate(suite.environments)]
@@ -342,6 +350,19 @@ class Resolver:
         resolved = suite.model_dump(mode="json", exclude={"profiles"})
         return Plan(suite=suite.name, profile=self.profile, file=doc.file,
                     file_hash=_file_hash(doc.file), resolved=resolved, trials=tuple(trials))
+
+    def _lenient(self, data: dict) -> None:
+        """After a broken top level, still check the entries, so every problem shows at once."""
+        curricula = data.get("curricula")
+        self.suite_curricula = curricula if isinstance(curricula, dict) else {}
+        for key, check in (("environments", self.environment), ("algorithms", self.algorithm)):
+            items = data.get(key)
+            if isinstance(items, list):
+                for i, item in enumerate(items):
+                    try:
+                        check(i, item)
+                    except Exception:  # noqa: S112 - the top-level problems are reported anyway
+                        continue
 
     def block(self, key: str, module: str, model: str, suite: Suite) -> dict[str, Any] | None:
         import importlib

@@ -1,0 +1,194 @@
+"""``qarl-bench``: validate, plan, run, report, plugins.
+
+Exit codes: 0 ok; 1 a trial failed (run) or an internal error; 2 bad input or usage; 130 interrupted.
+Messages for users are single lines; tracebacks of internal errors go to a log file, never the screen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
+from qarl_bench.errors import SuiteError, UserError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line and exit 2, as for every bad input
+        self.print_usage(sys.stderr)
+        print(f"qarl-bench: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="qarl-bench", description=__doc__.splitlines()[0])
+    from qarl_bench import __version__
+
+    p.add_argument("--version", action="version", version=f"qarl-bench {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    v = sub.add_parser("validate", help="load and resolve suites; print every error")
+    v.add_argument("suites", nargs="+", metavar="SUITE")
+    v.add_argument("--profile", default=None)
+    pl = sub.add_parser("plan", help="print the trial table and the estimated cost")
+    pl.add_argument("suite", metavar="SUITE")
+    pl.add_argument("--profile", default=None)
+    r = sub.add_parser("run", help="run (or resume) a suite")
+    r.add_argument("suite", metavar="SUITE")
+    r.add_argument("--profile", default=None)
+    r.add_argument("--out", default=None, help="run folder (default runs/<suite>-<profile>)")
+    r.add_argument("--jobs", type=_positive, default=None, help="worker processes (default: cores)")
+    r.add_argument("--executor", default="local", help="local (default), inline, ray, or a plugin's")
+    r.add_argument("--rerun-failed", action="store_true", help="retry trials that failed before")
+    r.add_argument("--seed-batch", type=_positive, default=None,
+                   help="seeds trained together per process (default: the suite's seed_batch)")
+    r.add_argument("--plain", action="store_true", help="plain progress lines even on a terminal")
+    rep = sub.add_parser("report", help="aggregate run folders into a report")
+    rep.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    rep.add_argument("--out", default=None, help="report folder (default reports/<name>)")
+    sub.add_parser("plugins", help="list the registered components")
+    return p
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}")
+    return value
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from qarl_bench.resolve import resolve_file
+
+    problems = []
+    for suite in args.suites:
+        try:
+            plan = resolve_file(suite, args.profile)
+            print(f"{suite}: ok ({len(plan.trials)} trials in profile {plan.profile})")
+        except SuiteError as exc:
+            problems.extend(exc.problems)
+    if problems:
+        for problem in problems:
+            print(problem, file=sys.stderr)
+        return 2
+    return 0
+
+
+def _count(n: int) -> str:
+    for unit, size in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g}{unit}"
+    return str(n)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from qarl_bench.resolve import resolve_file
+
+    plan = resolve_file(args.suite, args.profile)
+    table = Table(title=f"{plan.suite} / {plan.profile}")
+    for col in ("trial", "environment", "algorithm", "curriculum", "seed", "env steps", "updates"):
+        table.add_column(col, justify="right" if col in ("seed", "env steps", "updates") else "left")
+    for t in plan.trials:
+        table.add_row(t.id, t.env_id, t.algorithm_label, t.curriculum_label or "-", str(t.seed),
+                      _count(t.estimate.get("env_steps", 0)), _count(t.estimate.get("updates", 0)))
+    console = Console(width=max(100, Console().width))
+    console.print(table)
+    totals = plan.totals()
+    groups = len({t.group_key for t in plan.trials})
+    print(f"{len(plan.trials)} trials in {groups} configurations; estimated "
+          f"{_count(totals['env_steps'])} training env steps and {_count(totals['updates'])} "
+          f"gradient updates")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from qarl_bench.driver import run_plan
+    from qarl_bench.resolve import resolve_file
+
+    plan = resolve_file(args.suite, args.profile)
+    out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
+    summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
+                       rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
+                       live=False if args.plain else None)
+    state = "interrupted" if summary.interrupted else "finished"
+    print(f"{out}: {state}; {summary.executed} trial(s) executed, {summary.done} done, "
+          f"{summary.failed} failed, {summary.skipped} already complete")
+    if summary.failed and not summary.interrupted:
+        print(f"failed trials keep their tracebacks in {out}/results.sqlite and "
+              f"{out}/trials/<id>/log.txt; retry with --rerun-failed", file=sys.stderr)
+    return summary.exit_code
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from qarl_bench.report import write_report
+
+    runs = [Path(r) for r in args.runs]
+    for run in runs:
+        if not (run / "results.sqlite").exists():
+            raise UserError(f"{run}: not a run folder (no results.sqlite)")
+    out = Path(args.out) if args.out else Path("reports") / runs[0].name
+    written = write_report(runs, out)
+    print(f"report written to {out} ({len(written)} files)")
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    from qarl_bench.registry import default_registry
+
+    table = Table(title="registered components")
+    for col in ("kind", "name", "source", "description"):
+        table.add_column(col)
+    for entry in default_registry().entries():
+        table.add_row(*(escape(x) for x in (entry.kind, entry.name, entry.source, entry.description)))
+    Console(width=max(140, Console().width)).print(table)
+    return 0
+
+
+COMMANDS = {"validate": cmd_validate, "plan": cmd_plan, "run": cmd_run, "report": cmd_report,
+            "plugins": cmd_plugins}
+
+
+def _log_path() -> Path:
+    base = Path(os.environ.get("QARL_BENCH_LOG_DIR", tempfile.gettempdir()))
+    return base / "qarl-bench-error.log"
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "disable")
+    logging.getLogger("absl").setLevel(logging.ERROR)
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except SuiteError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        return 2
+    except UserError as exc:
+        print(f"qarl-bench: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("qarl-bench: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        path = _log_path()
+        path.write_text(traceback.format_exc())
+        print(f"qarl-bench: internal error: {type(exc).__name__}: {exc} (traceback in {path})",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

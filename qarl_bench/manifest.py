@@ -1,0 +1,83 @@
+"""manifest.json of a run folder: what ran, on what, from which suite file and code."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import platform
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import qarl_bench
+
+PACKAGES = ("torch", "mujoco", "dm_control", "gymnasium", "numpy", "scipy", "pydantic", "pluggy")
+
+
+def versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {"python": platform.python_version(),
+                                  "qarl_bench": qarl_bench.__version__}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib.metadata.version(name.replace("_", "-"))
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def git_commit(where: Path) -> str | None:
+    try:
+        result = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True,
+                                text=True, timeout=5, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    if result.returncode != 0:
+        return None
+    commit = result.stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
+                           capture_output=True, text=True, timeout=5, check=False).stdout.strip()
+    return commit + ("-dirty" if dirty else "")
+
+
+def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
+    """Write (or update) manifest.json; the first run's start time is kept across resumes."""
+    path = run_dir / "manifest.json"
+    previous: dict[str, Any] = {}
+    if path.exists():
+        try:
+            previous = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            previous = {}
+    now = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    manifest = {
+        "suite": plan.suite,
+        "profile": plan.profile,
+        "suite_file": str(plan.file),
+        "suite_file_sha256": plan.file_hash,
+        "resolved_suite": plan.resolved,
+        "trials": [t.id for t in plan.trials],
+        "versions": versions(),
+        "git_commit": git_commit(Path(qarl_bench.__file__).resolve().parent),
+        "host": {"name": socket.gethostname(), "platform": platform.platform(),
+                 "machine": platform.machine(), "cpus": _cpus(), "argv": sys.argv},
+        "created": previous.get("created", now),
+        "updated": now,
+        "runs": previous.get("runs", 0) + 1,
+    }
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True))
+    tmp.replace(path)
+    store.set_meta("manifest", manifest)
+    return manifest
+
+
+def _cpus() -> int:
+    try:
+        import os
+
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover
+        return 0

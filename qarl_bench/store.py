@@ -1,0 +1,180 @@
+"""The run store: one SQLite database per run folder (WAL, every write in a transaction, one writer).
+
+Only the driver process writes; workers send their results to it. A lock file held with ``flock``
+refuses a second live run on the same folder instead of letting two writers interleave.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import sqlite3
+import time
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from qarl_bench.errors import UserError
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS trials (
+  id TEXT PRIMARY KEY, suite TEXT, profile TEXT, environment TEXT, algorithm TEXT, curriculum TEXT,
+  seed INTEGER, config TEXT, status TEXT, error TEXT, started REAL, finished REAL,
+  env_steps INTEGER, updates INTEGER, wall_s REAL);
+CREATE TABLE IF NOT EXISTS curves (
+  trial_id TEXT, iteration INTEGER, env_steps INTEGER, updates INTEGER, wall_s REAL, metric TEXT,
+  value REAL, PRIMARY KEY (trial_id, iteration, metric));
+CREATE TABLE IF NOT EXISTS evaluations (
+  trial_id TEXT, kind TEXT, point INTEGER, parameter_1 TEXT, value_1 REAL, parameter_2 TEXT,
+  value_2 REAL, returns TEXT, return_mean REAL, return_std REAL, episodes INTEGER,
+  PRIMARY KEY (trial_id, kind, point));
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);
+"""
+
+STATUSES = ("pending", "running", "done", "failed")
+
+
+class RunLock:
+    """An exclusive, non-blocking lock on a run folder for the lifetime of a run."""
+
+    def __init__(self, folder: Path):
+        self.path = folder / ".lock"
+        self.fd: int | None = None
+
+    def acquire(self) -> RunLock:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            holder = self.path.read_text().strip() or "another process"
+            raise UserError(f"{self.path.parent} is in use by a live run ({holder}); "
+                            "wait for it to finish or use another --out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {os.uname().nodename}".encode())
+        self.fd = fd
+        return self
+
+    def release(self) -> None:
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
+
+    def __enter__(self) -> RunLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+class Store:
+    def __init__(self, path: Path, readonly: bool = False):
+        self.path = Path(path)
+        if readonly:
+            if not self.path.exists():
+                raise UserError(f"{self.path}: no run store here")
+            self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True)
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.db = sqlite3.connect(self.path, timeout=30)
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            with self.db:
+                self.db.executescript(SCHEMA)
+        self.db.row_factory = sqlite3.Row
+
+    def close(self) -> None:
+        self.db.close()
+
+    @contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        with self.db:
+            yield self.db
+
+    # --- meta --------------------------------------------------------------------------------------
+    def set_meta(self, key: str, value: Any) -> None:
+        with self.db:
+            self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, json.dumps(value)))
+
+    def meta(self, key: str, default: Any = None) -> Any:
+        row = self.db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return default if row is None else json.loads(row[0])
+
+    # --- trials ------------------------------------------------------------------------------------
+    def add_trials(self, trials: Iterable[Any]) -> None:
+        """Register planned trials; existing ones (same id) keep their status and results."""
+        with self.db:
+            for t in trials:
+                self.db.execute(
+                    "INSERT OR IGNORE INTO trials (id, suite, profile, environment, algorithm,"
+                    " curriculum, seed, config, status) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'pending')",
+                    (t.id, t.suite, t.profile, t.env_id, t.algorithm_label, t.curriculum_label,
+                     t.seed, json.dumps(t.to_json(), sort_keys=True)),
+                )
+
+    def status(self, trial_id: str) -> str | None:
+        row = self.db.execute("SELECT status FROM trials WHERE id = ?", (trial_id,)).fetchone()
+        return None if row is None else row[0]
+
+    def statuses(self) -> dict[str, str]:
+        return {r[0]: r[1] for r in self.db.execute("SELECT id, status FROM trials")}
+
+    def mark_running(self, trial_ids: Iterable[str]) -> None:
+        with self.db:
+            for tid in trial_ids:
+                self.db.execute(
+                    "UPDATE trials SET status='running', error=NULL, started=COALESCE(started, ?)"
+                    " WHERE id=?", (time.time(), tid))
+
+    def finish(self, trial_id: str, ok: bool, error: str | None, counters: dict[str, Any]) -> None:
+        with self.db:
+            self.db.execute(
+                "UPDATE trials SET status=?, error=?, finished=?, env_steps=?, updates=?, wall_s=?"
+                " WHERE id=?",
+                ("done" if ok else "failed", error, time.time(), counters.get("env_steps"),
+                 counters.get("updates"), counters.get("wall_s"), trial_id))
+
+    def reset_interrupted(self) -> int:
+        """Trials left 'running' by a run that died are pending again (they resume from checkpoints)."""
+        with self.db:
+            return self.db.execute(
+                "UPDATE trials SET status='pending' WHERE status='running'").rowcount
+
+    # --- results -----------------------------------------------------------------------------------
+    def add_curve(self, trial_id: str, iteration: int, counters: dict[str, Any],
+                  metrics: dict[str, float]) -> None:
+        with self.db:
+            self.db.executemany(
+                "INSERT OR REPLACE INTO curves VALUES (?, ?, ?, ?, ?, ?, ?)",
+                [(trial_id, iteration, counters.get("env_steps"), counters.get("updates"),
+                  counters.get("wall_s"), k, float(v)) for k, v in sorted(metrics.items())])
+
+    def truncate_curve(self, trial_id: str, after_iteration: int) -> None:
+        """Drop curve points past a checkpoint (they are recomputed identically on resume)."""
+        with self.db:
+            self.db.execute("DELETE FROM curves WHERE trial_id=? AND iteration>?",
+                            (trial_id, after_iteration))
+
+    def add_evaluation(self, trial_id: str, row: Any) -> None:
+        returns = [float(r) for r in row.returns]
+        with self.db:
+            self.db.execute(
+                "INSERT OR REPLACE INTO evaluations VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (trial_id, row.kind, row.point, row.parameter_1, row.value_1, row.parameter_2,
+                 row.value_2, json.dumps(returns), row.return_mean, row.return_std, row.episodes))
+
+    def evaluated_points(self, trial_id: str) -> set[tuple[str, int]]:
+        rows = self.db.execute("SELECT kind, point FROM evaluations WHERE trial_id=?", (trial_id,))
+        return {(r[0], r[1]) for r in rows}
+
+    def clear_evaluations(self, trial_id: str) -> None:
+        with self.db:
+            self.db.execute("DELETE FROM evaluations WHERE trial_id=?", (trial_id,))
+
+    def rows(self, table: str) -> list[dict[str, Any]]:
+        assert table in ("trials", "curves", "evaluations", "meta")
+        return [dict(r) for r in self.db.execute(f"SELECT * FROM {table}")]
