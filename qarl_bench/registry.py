@@ -113,7 +113,11 @@ def _local_plugin_dirs() -> list[Path]:
     dirs = [Path.cwd() / "plugins"]
     extra = os.environ.get("QARL_BENCH_PLUGINS", "")
     dirs += [Path(p) for p in extra.split(os.pathsep) if p]
-    return [d for d in dirs if d.is_dir()]
+    unique: dict[Path, None] = {}
+    for d in dirs:
+        if d.is_dir():
+            unique.setdefault(d.resolve(), None)
+    return list(unique)
 
 
 def _load_file(path: Path) -> Any:

@@ -129,6 +129,8 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     log.addHandler(handler)
     log.setLevel(logging.INFO)
+    log.propagate = False
+    logging.getLogger("absl").setLevel(logging.ERROR)
     try:
         import torch
 

@@ -1,0 +1,150 @@
+"""Running a suite: results stored, resume executes nothing twice, failures isolated, one live run."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+PLUGIN = textwrap.dedent('''
+    from qarl_bench.api import AlgorithmComponent, Capabilities
+    from qarl_bench.hookspecs import hookimpl
+    from qarl_bench.plugins.random_agent import RandomAgent, RandomParams
+
+
+    class Explodes(RandomAgent):
+        def train_iteration(self, iteration):
+            if 1 in self.ctx.seeds and iteration == 1:
+                raise RuntimeError("boom at iteration 1")
+            return super().train_iteration(iteration)
+
+
+    @hookimpl
+    def register_algorithms(registry):
+        registry.add_algorithm(AlgorithmComponent(
+            name="explodes", description="fails on seed 1 (a test plugin)", params=RandomParams,
+            build=Explodes, capabilities=Capabilities(seed_batching=False)))
+''')
+
+
+def suite(tmp_path: Path, algorithms="[random]", iterations=3, horizon=40, seeds=2) -> Path:
+    path = tmp_path / "s.yaml"
+    path.write_text(textwrap.dedent(f"""
+        name: s
+        seeds: {seeds}
+        budget: {{iterations: {iterations}, episodes_per_phase: 1, horizon: {horizon},
+                  checkpoint_every: 1}}
+        environments: [cartpole-swingup]
+        algorithms: {algorithms}
+        evaluation: {{episodes: 1, sweeps: false, grid: false, curve_episodes: 1}}
+    """))
+    return path
+
+
+def env(tmp_path: Path) -> dict:
+    plugins = tmp_path / "plugins"
+    plugins.mkdir(exist_ok=True)
+    (plugins / "explodes.py").write_text(PLUGIN)
+    return {**os.environ, "QARL_BENCH_PLUGINS": str(plugins), "MUJOCO_GL": "disable"}
+
+
+def qarl(tmp_path, *args, **kw):
+    return subprocess.run([sys.executable, "-m", "qarl_bench.cli", *args], cwd=tmp_path,
+                          env=env(tmp_path), capture_output=True, text=True, timeout=300, **kw)
+
+
+def rows(run: Path, sql: str):
+    db = sqlite3.connect(run / "results.sqlite")
+    try:
+        return db.execute(sql).fetchall()
+    finally:
+        db.close()
+
+
+def test_run_then_resume_executes_nothing(tmp_path):
+    s = suite(tmp_path)
+    first = qarl(tmp_path, "run", str(s), "--jobs", "2")
+    assert first.returncode == 0, first.stderr
+    assert "2 trial(s) executed, 2 done" in first.stdout
+    run = tmp_path / "runs" / "s-default"
+    assert rows(run, "SELECT status, COUNT(*) FROM trials GROUP BY status") == [("done", 2)]
+    assert rows(run, "SELECT COUNT(DISTINCT iteration) FROM curves")[0][0] == 3
+    assert rows(run, "SELECT COUNT(*) FROM evaluations WHERE kind='nominal'")[0][0] == 2
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["versions"]["mujoco"] and manifest["suite_file_sha256"]
+    for tid, in rows(run, "SELECT id FROM trials"):
+        assert (run / "trials" / tid / "config.json").exists()
+        assert (run / "trials" / tid / "checkpoint.pt").exists()
+    second = qarl(tmp_path, "run", str(s), "--jobs", "2")
+    assert second.returncode == 0
+    assert "0 trial(s) executed" in second.stdout and "2 already complete" in second.stdout
+
+
+def test_failing_trial_does_not_stop_the_others(tmp_path):
+    s = suite(tmp_path, algorithms="[explodes]")
+    result = qarl(tmp_path, "run", str(s), "--jobs", "2")
+    assert result.returncode == 1
+    run = tmp_path / "runs" / "s-default"
+    status = dict(rows(run, "SELECT seed, status FROM trials"))
+    assert status == {0: "done", 1: "failed"}
+    error = rows(run, "SELECT error FROM trials WHERE seed=1")[0][0]
+    assert "boom at iteration 1" in error and "Traceback" in error
+    assert "Traceback" not in result.stderr
+    again = qarl(tmp_path, "run", str(s))
+    assert again.returncode == 1 and "0 trial(s) executed" in again.stdout
+    retry = qarl(tmp_path, "run", str(s), "--rerun-failed")
+    assert "1 trial(s) executed" in retry.stdout and retry.returncode == 1
+    assert "resumed from checkpoint after iteration 0" in (
+        run / "trials" / rows(run, "SELECT id FROM trials WHERE seed=1")[0][0] / "log.txt"
+    ).read_text()
+
+
+def test_second_live_run_is_refused(tmp_path):
+    s = suite(tmp_path, iterations=40, horizon=100, seeds=1)
+    env_ = env(tmp_path)
+    first = subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", "run", str(s), "--jobs", "1"],
+                             cwd=tmp_path, env=env_, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    run = tmp_path / "runs" / "s-default"
+    deadline = time.time() + 60
+    while not (run / "results.sqlite").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    second = qarl(tmp_path, "run", str(s))
+    assert second.returncode == 2
+    assert "in use by a live run" in second.stderr and len(second.stderr.strip().splitlines()) == 1
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    assert rows(run, "PRAGMA integrity_check") == [("ok",)]
+    assert rows(run, "SELECT status FROM trials") == [("done",)]
+
+
+def test_interrupt_then_resume_matches_uninterrupted(tmp_path):
+    straight = tmp_path / "straight"
+    interrupted = tmp_path / "interrupted"
+    for d in (straight, interrupted):
+        d.mkdir()
+    s_straight = suite(straight, iterations=30, horizon=100, seeds=1)
+    s_inter = suite(interrupted, iterations=30, horizon=100, seeds=1)
+    assert qarl(straight, "run", str(s_straight)).returncode == 0
+    proc = subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", "run", str(s_inter), "--plain"],
+                            cwd=interrupted, env=env(interrupted), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    run = interrupted / "runs" / "s-default"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (run / "results.sqlite").exists() and rows(run, "SELECT COUNT(*) FROM curves")[0][0] > 20:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert rows(run, "SELECT status FROM trials") == [("pending",)]
+    resumed = qarl(interrupted, "run", str(s_inter))
+    assert resumed.returncode == 0 and "1 trial(s) executed" in resumed.stdout
+    query = "SELECT iteration, metric, value, env_steps FROM curves ORDER BY iteration, metric"
+    assert rows(run, query) == rows(straight / "runs" / "s-default", query)
