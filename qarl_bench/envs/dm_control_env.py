@@ -1,8 +1,10 @@
 """The dm_control backend: a suite task (or one of ours) driven as a two-player environment.
 
 One control step is the suite's own step (``before_step``, ``n_sub_steps`` physics steps,
-``after_step``, reward, observation) without its TimeStep bookkeeping; the suite's time limit is
-replaced by the horizon. The observation is the task's observation dict flattened in the task's key
+``after_step``, reward, observation) without its TimeStep bookkeeping, and with the physics stepped
+by the same MuJoCo calls as ``Physics.step`` (legacy step: mj_step2, mj_step, mj_step1) minus its
+context-manager overhead; a new MuJoCo warning raises PhysicsError as there. The suite's time limit
+is replaced by the horizon. The observation is the task's observation dict flattened in the task's key
 order. ``reset(seed)`` reseeds the task's RandomState, which is all the randomness a suite task has.
 """
 
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 from functools import cache
 
+import mujoco
 import numpy as np
 from dm_control import suite
 from dm_control.rl import control
@@ -58,6 +61,14 @@ def flatten(observation) -> np.ndarray:
     return np.concatenate([np.ravel(v) for v in observation.values()], dtype=np.float64)
 
 
+def _flattener(observation):
+    """The cheapest flattening that gives ``flatten``'s result for this task's observations."""
+    values = list(observation.values())
+    if all(isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype == np.float64 for v in values):
+        return lambda obs: np.concatenate([*obs.values()])
+    return flatten
+
+
 class DmControlEnv(MujocoTwoPlayerEnv):
     OPTIONS = {"upright_termination": "end the episode once the torso's upright <= this value "
                "(quadruped default 0.0; null: never)"}
@@ -76,7 +87,11 @@ class DmControlEnv(MujocoTwoPlayerEnv):
         default = 0.0 if domain in UPRIGHT_TERMINATION else None
         self._upright_below = decl.options.get("upright_termination", default)
         spec = self._env.action_spec()
-        obs = flatten(self.task.get_observation(self.physics))
+        first = self.task.get_observation(self.physics)
+        self._flatten = _flattener(first)
+        obs = flatten(first)
+        self._legacy_step = self.physics.legacy_step
+        self._warnings = self.physics.data.ptr.warning.number
         self._setup(
             decl, horizon, self.physics.model.ptr, self.physics.data.ptr, obs.size,
             spec.minimum, spec.maximum,
@@ -89,15 +104,34 @@ class DmControlEnv(MujocoTwoPlayerEnv):
 
     def _reset_sim(self, seed: int) -> np.ndarray:
         self.task.random.seed(seed)
-        return flatten(self._env.reset().observation)
+        obs = flatten(self._env.reset().observation)
+        self._warnings_seen = self._warnings.tobytes()
+        return obs
+
+    def _physics_step(self) -> None:
+        model, data, n = self.model, self.data, self._n_sub_steps
+        if not self._legacy_step:
+            mujoco.mj_step(model, data, n)
+        elif model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4:
+            mujoco.mj_step2(model, data)
+            if n > 1:
+                mujoco.mj_step(model, data, n - 1)
+            mujoco.mj_step1(model, data)
+        else:
+            mujoco.mj_step(model, data, n)
+            mujoco.mj_step1(model, data)
+        if self._warnings.tobytes() != self._warnings_seen:
+            self._warnings_seen = self._warnings.tobytes()
+            raise control.PhysicsError(f"{self.decl.id}: MuJoCo warning(s) "
+                                       f"{self._warnings.tolist()} (unstable simulation)")
 
     def _step_sim(self, action: np.ndarray) -> tuple[np.ndarray, float, bool]:
         task, physics = self.task, self.physics
         task.before_step(action, physics)
-        physics.step(self._n_sub_steps)
+        self._physics_step()
         task.after_step(physics)
         reward = float(task.get_reward(physics))
-        obs = flatten(task.get_observation(physics))
+        obs = self._flatten(task.get_observation(physics))
         terminated = self._termination and task.get_termination(physics) is not None
         if self._upright_below is not None:
             terminated = terminated or physics.torso_upright() <= self._upright_below

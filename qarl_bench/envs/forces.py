@@ -9,6 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+try:  # the ufunc itself: np.clip's Python wrapper alone costs a tenth of a control step
+    from numpy._core.umath import clip as _clip
+except ImportError:  # pragma: no cover - older numpy
+    _clip = np.clip
+
 from qarl_bench.api import AdversaryDecl
 from qarl_bench.errors import did_you_mean
 
@@ -78,4 +83,4 @@ class AdversaryForces:
         if action is None:
             xfrc_flat[self.flat_index] = 0.0
         else:
-            xfrc_flat[self.flat_index] = np.clip(action, -1.0, 1.0) * self.scale
+            xfrc_flat[self.flat_index] = _clip(action, -1.0, 1.0) * self.scale
