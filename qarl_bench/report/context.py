@@ -1,0 +1,85 @@
+"""What every reporter is handed: the data, the settings, the output folder, and the tables and
+figures (computed once, on first use, and shared by every output)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from qarl_bench import aggregate
+from qarl_bench.api import MetricComponent
+from qarl_bench.report.config import ReportConfig
+from qarl_bench.report.data import ReportData
+
+
+@dataclass(frozen=True)
+class Table:
+    key: str  # a short name (the LaTeX label)
+    title: str
+    caption: str
+    columns: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+
+
+@dataclass(frozen=True)
+class Figure:
+    name: str  # file name under figures/
+    title: str
+    caption: str
+    png: bytes
+
+
+@dataclass(frozen=True)
+class Section:
+    title: str
+    text: tuple[str, ...] = ()
+    tables: tuple[Table, ...] = ()
+    figure_groups: tuple[str, ...] = ()  # keys of ReportContext.figures, rendered only when shown
+
+
+@dataclass
+class ReportContext:
+    data: ReportData
+    config: ReportConfig
+    out: Path
+    metrics: dict[str, MetricComponent]  # the registered metrics, by name
+    formats: tuple[str, ...] = ()
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def metric(self) -> aggregate.Metric:
+        return self.metrics[self.config.metric].fn
+
+    def interval(self, scores: np.ndarray, fn: aggregate.Metric, *key: str) -> aggregate.Interval:
+        """A bootstrap interval whose draws depend only on the bootstrap seed and ``key``."""
+        cfg = self.config
+        rng = aggregate.rng_for(cfg.bootstrap_seed, *key)
+        return aggregate.interval(scores, fn, cfg.bootstrap, cfg.confidence, rng)
+
+    def improvement(self, x: np.ndarray, y: np.ndarray, *key: str) -> aggregate.Interval:
+        cfg = self.config
+        rng = aggregate.rng_for(cfg.bootstrap_seed, "improvement", *key)
+        return aggregate.probability_of_improvement_interval(x, y, cfg.bootstrap, cfg.confidence,
+                                                             rng)
+
+    @cached_property
+    def figures(self) -> dict[str, list[Figure]]:
+        """Figures by section name, rendered once."""
+        from qarl_bench.report.figures import all_figures
+
+        return all_figures(self)
+
+    @cached_property
+    def sections(self) -> list[Section]:
+        from qarl_bench.report.document import sections
+
+        return sections(self)
+
+    def section_figures(self, section: Section) -> list[Figure]:
+        return [f for group in section.figure_groups for f in self.figures.get(group, [])]
+
+    def tables(self) -> list[Table]:
+        return [t for s in self.sections for t in s.tables]

@@ -1,0 +1,237 @@
+"""Reading run stores (read only) into plain records, and score matrices over them.
+
+Several run folders combine into one report. A trial counts only when its status is "done": a failed,
+pending or interrupted trial is missing (listed in the report), never a zero score.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qarl_bench.errors import UserError
+from qarl_bench.evaluation import KINDS
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    id: str
+    suite: str
+    profile: str
+    environment: str
+    algorithm: str
+    curriculum: str
+    seed: int
+    status: str
+    error: str | None
+    env_steps: int | None
+    updates: int | None
+    wall_s: float | None
+    run: str
+
+    @property
+    def done(self) -> bool:
+        return self.status == "done"
+
+
+@dataclass(frozen=True)
+class EvalRecord:
+    trial_id: str
+    kind: str
+    point: int
+    parameter_1: str | None
+    value_1: float | None
+    parameter_2: str | None
+    value_2: float | None
+    returns: tuple[float, ...]
+    return_mean: float
+    return_std: float
+    episodes: int
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    trial_id: str
+    iteration: int
+    env_steps: int | None
+    metric: str
+    value: float
+
+
+@dataclass
+class ReportData:
+    """Everything a report reads, sorted so that every output comes out in the same order."""
+
+    runs: list[tuple[str, dict[str, Any]]]  # (run name, meta)
+    trials: list[TrialRecord]
+    evaluations: dict[str, list[EvalRecord]]  # trial id -> its rows, in kind then point order
+    curves: dict[str, list[CurvePoint]]  # trial id -> its points, by metric then iteration
+    reference: str = "sac"
+    _groups: dict[tuple[str, str], list[TrialRecord]] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        groups: dict[tuple[str, str], list[TrialRecord]] = defaultdict(list)
+        for t in self.trials:
+            if t.done:
+                groups[(t.environment, t.algorithm)].append(t)
+        self._groups = dict(groups)
+
+    # --- what there is -----------------------------------------------------------------------------
+    def environments(self) -> list[str]:
+        return sorted({t.environment for t in self.trials})
+
+    def algorithms(self) -> list[str]:
+        """Algorithm labels, the reference first, then by name."""
+        names = sorted({t.algorithm for t in self.trials})
+        return sorted(names, key=lambda n: (n != self.reference, n))
+
+    def done(self, environment: str, algorithm: str) -> list[TrialRecord]:
+        """The finished trials of one cell, by seed."""
+        return self._groups.get((environment, algorithm), [])
+
+    def missing(self) -> list[TrialRecord]:
+        return [t for t in self.trials if not t.done]
+
+    def rows(self, trial: TrialRecord, kind: str) -> list[EvalRecord]:
+        return [r for r in self.evaluations.get(trial.id, []) if r.kind == kind]
+
+    def parameters(self, environment: str, kind: str = "sweep") -> list[str]:
+        """Swept parameters of an environment (sweep) or the grid's pair (grid), by name."""
+        names = set()
+        for algorithm in self.algorithms():
+            for t in self.done(environment, algorithm):
+                for r in self.rows(t, kind):
+                    names.add(r.parameter_1 if kind == "sweep" else (r.parameter_1, r.parameter_2))
+        return sorted(names)
+
+    # --- per-seed scores ---------------------------------------------------------------------------
+    def point_score(self, trial: TrialRecord, kind: str, point: int = 0) -> float:
+        for r in self.rows(trial, kind):
+            if r.point == point:
+                return r.return_mean
+        return np.nan
+
+    def sweep(self, trial: TrialRecord, parameter: str) -> tuple[np.ndarray, np.ndarray]:
+        """(values (n,), returns (n,)) of one trial's sweep of one parameter, by value."""
+        rows = sorted((r.value_1, r.return_mean) for r in self.rows(trial, "sweep")
+                      if r.parameter_1 == parameter)
+        return np.array([v for v, _ in rows]), np.array([m for _, m in rows])
+
+    def all_sweeps(self, trial: TrialRecord) -> np.ndarray:
+        """Every sweep point of one trial (all parameters), shape (n_points,)."""
+        return np.array([r.return_mean for r in self.rows(trial, "sweep")])
+
+    def grid(self, trial: TrialRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(values_1 (n1,), values_2 (n2,), returns (n1, n2)) of one trial; NaN where a cell is missing."""
+        rows = self.rows(trial, "grid")
+        v1 = np.array(sorted({r.value_1 for r in rows}))
+        v2 = np.array(sorted({r.value_2 for r in rows}))
+        out = np.full((len(v1), len(v2)), np.nan)
+        for r in rows:
+            out[np.searchsorted(v1, r.value_1), np.searchsorted(v2, r.value_2)] = r.return_mean
+        return v1, v2, out
+
+    def matrix(self, algorithm: str, environments: list[str], score) -> np.ndarray:
+        """(n_seeds, n_tasks) of ``score(trial)`` over the done trials of each environment.
+
+        Row i of column t is the i-th done trial (by seed) of that environment; shorter columns are
+        padded with NaN, so a failed trial is missing rather than zero.
+        """
+        cols = [[score(t) for t in self.done(env, algorithm)] for env in environments]
+        n = max((len(c) for c in cols), default=0)
+        out = np.full((n, len(environments)), np.nan)
+        for j, c in enumerate(cols):
+            out[: len(c), j] = c
+        return out
+
+    def curve(self, trial: TrialRecord, metric: str) -> list[CurvePoint]:
+        return [p for p in self.curves.get(trial.id, []) if p.metric == metric]
+
+    def curve_metrics(self) -> set[str]:
+        return {p.metric for points in self.curves.values() for p in points}
+
+
+def _store_path(run_dir: Path) -> Path:
+    path = Path(run_dir)
+    if path.is_dir():
+        path = path / "results.sqlite"
+    if not path.is_file():
+        raise UserError(f"{run_dir}: no run store here (expected {path})")
+    return path
+
+
+def _meta_value(text: str | None) -> Any:
+    try:
+        return json.loads(text) if text is not None else None
+    except json.JSONDecodeError:
+        return text
+
+
+def _run_name(run_dir: Path) -> str:
+    path = Path(run_dir)
+    return path.parent.name if path.is_file() else path.resolve().name
+
+
+def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
+    """Read every run store (read only). A trial id found in two runs is read once: the first done
+    copy, else the first one."""
+    if not run_dirs:
+        raise UserError("no run folder given")
+    runs, trials, evaluations, curves = [], {}, {}, {}
+    for run_dir in run_dirs:
+        path = _store_path(run_dir)
+        name = _run_name(path)
+        try:
+            db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+            db.row_factory = sqlite3.Row
+            meta = {r["key"]: _meta_value(r["value"]) for r in db.execute("SELECT * FROM meta")}
+            t_rows = db.execute("SELECT * FROM trials").fetchall()
+            e_rows = db.execute("SELECT * FROM evaluations").fetchall()
+            c_rows = db.execute(
+                "SELECT trial_id, iteration, env_steps, metric, value FROM curves").fetchall()
+            db.close()
+        except sqlite3.DatabaseError as exc:
+            raise UserError(f"{path}: not a readable run store ({exc})") from exc
+        runs.append((name, meta))
+        fresh = set()
+        for r in t_rows:
+            rec = TrialRecord(
+                id=r["id"], suite=r["suite"] or "", profile=r["profile"] or "",
+                environment=r["environment"] or "", algorithm=r["algorithm"] or "",
+                curriculum=r["curriculum"] or "", seed=int(r["seed"]), status=r["status"] or "",
+                error=r["error"], env_steps=r["env_steps"], updates=r["updates"],
+                wall_s=r["wall_s"], run=name)
+            known = trials.get(rec.id)
+            if known is None or (not known.done and rec.done):
+                trials[rec.id] = rec
+                evaluations.pop(rec.id, None)  # rows of an earlier, unfinished copy
+                curves.pop(rec.id, None)
+                fresh.add(rec.id)
+        for r in e_rows:
+            if r["trial_id"] not in fresh:
+                continue
+            evaluations.setdefault(r["trial_id"], []).append(EvalRecord(
+                trial_id=r["trial_id"], kind=r["kind"], point=int(r["point"]),
+                parameter_1=r["parameter_1"], value_1=r["value_1"], parameter_2=r["parameter_2"],
+                value_2=r["value_2"], returns=tuple(json.loads(r["returns"] or "[]")),
+                return_mean=float(r["return_mean"]) if r["return_mean"] is not None else np.nan,
+                return_std=float(r["return_std"]) if r["return_std"] is not None else np.nan,
+                episodes=int(r["episodes"] or 0)))
+        for r in c_rows:
+            if r["trial_id"] in fresh and r["value"] is not None:
+                curves.setdefault(r["trial_id"], []).append(CurvePoint(
+                    r["trial_id"], int(r["iteration"]), r["env_steps"], r["metric"],
+                    float(r["value"])))
+    order = {k: i for i, k in enumerate(KINDS)}
+    for rows in evaluations.values():
+        rows.sort(key=lambda r: (order.get(r.kind, len(order)), r.kind, r.point))
+    for points in curves.values():
+        points.sort(key=lambda p: (p.metric, p.iteration))
+    ordered = sorted(trials.values(), key=lambda t: (t.environment, t.algorithm, t.seed, t.id))
+    return ReportData(runs, ordered, evaluations, curves, reference)

@@ -1,0 +1,69 @@
+"""``write_report``: read run stores, aggregate, and run the registered reporters into one folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from qarl_bench.errors import UserError, did_you_mean
+from qarl_bench.report.config import ReportConfig
+from qarl_bench.report.context import ReportContext
+from qarl_bench.report.data import load
+
+
+def _config(config: ReportConfig | dict[str, Any] | None, runs) -> ReportConfig:
+    if isinstance(config, ReportConfig):
+        return config
+    source = "the report settings"
+    if config is None:
+        stored = next(((name, meta["report"]) for name, meta in runs
+                       if meta.get("report") is not None), None)
+        if stored is None:
+            return ReportConfig()
+        source = f"run {stored[0]}'s stored report settings"
+        config = json.loads(stored[1]) if isinstance(stored[1], str) else stored[1]
+    try:
+        return ReportConfig.model_validate(config)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(x) for x in first["loc"])
+        raise UserError(f"{source}: report.{where}: {first['msg']}") from exc
+
+
+def write_report(
+    run_dirs: list[Path], out: Path, config: ReportConfig | dict[str, Any] | None = None,
+    registry=None,
+) -> list[Path]:
+    """Write the report of one or more run folders into ``out``; returns the written files, sorted.
+
+    ``config``: the report settings; None reads them from the first run whose meta has "report"
+    (else the defaults). ``registry``: where reporters and metrics come from (default: the process's).
+    """
+    if registry is None:
+        from qarl_bench.registry import default_registry
+
+        registry = default_registry()
+    data = load([Path(p) for p in run_dirs])
+    cfg = _config(config, data.runs)
+    data.reference = cfg.reference
+    reporters = registry.names("reporter")
+    names = (list(cfg.formats) if cfg.formats is not None
+             else [n for n in reporters if registry.get("reporter", n).default])
+    for name in names:
+        if name not in reporters:
+            raise UserError(f"report format {name!r} is not a registered reporter"
+                            f"{did_you_mean(name, reporters)} (known: {', '.join(reporters)})")
+    metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
+    if cfg.metric not in metrics:
+        raise UserError(f"report metric {cfg.metric!r} is not a registered metric"
+                        f"{did_you_mean(cfg.metric, metrics)} (known: {', '.join(metrics)})")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ctx = ReportContext(data, cfg, out, metrics, tuple(names))
+    written = set()
+    for name in names:
+        written.update(registry.get("reporter", name).write(ctx))
+    return sorted(Path(p) for p in written)

@@ -1,0 +1,139 @@
+"""A small run store written by hand with the store's schema: two environments, three algorithms,
+three seeds, every evaluation kind, one failed and one pending trial."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+
+import numpy as np
+import pytest
+
+SCHEMA = """
+CREATE TABLE trials (id TEXT PRIMARY KEY, suite TEXT, profile TEXT, environment TEXT, algorithm TEXT,
+  curriculum TEXT, seed INTEGER, config TEXT, status TEXT, error TEXT, started REAL, finished REAL,
+  env_steps INTEGER, updates INTEGER, wall_s REAL);
+CREATE TABLE curves (trial_id TEXT, iteration INTEGER, env_steps INTEGER, updates INTEGER, wall_s REAL,
+  metric TEXT, value REAL, PRIMARY KEY (trial_id, iteration, metric));
+CREATE TABLE evaluations (trial_id TEXT, kind TEXT, point INTEGER, parameter_1 TEXT, value_1 REAL,
+  parameter_2 TEXT, value_2 REAL, returns TEXT, return_mean REAL, return_std REAL, episodes INTEGER,
+  PRIMARY KEY (trial_id, kind, point));
+CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT);
+"""
+
+ENVS = {"cartpole-swingup": {"pole_mass": [0.05, 0.1, 0.15], "cart_mass": [0.5, 1.5]},
+        "walker-walk": {"torso_mass": [5.0, 10.0, 15.0], "friction": [0.1, 0.7]}}
+ALGORITHMS = {"sac": 100.0, "qarl": 120.0, "rarl": 90.0}
+SEEDS = (0, 1, 2)
+FAILED = ("walker-walk", "rarl", 2)
+PENDING = ("cartpole-swingup", "rarl", 2)
+
+
+def trial_id(env: str, alg: str, seed: int) -> str:
+    return f"{env}-{alg}-{seed}"
+
+
+def nominal_returns(env: str, alg: str, seed: int) -> list[float]:
+    base = ALGORITHMS[alg] * (1 if env == "cartpole-swingup" else 2)
+    return [base + 10 * seed + e for e in (-1.0, 0.0, 1.0)]
+
+
+def point_returns(env, alg, seed, shift: float) -> list[float]:
+    return [r - shift for r in nominal_returns(env, alg, seed)]
+
+
+def write_store(path, suite="mujoco", profile="quick", report=None, envs=ENVS):
+    db = sqlite3.connect(path)
+    db.executescript(SCHEMA)
+    if report is not None:
+        db.execute("INSERT INTO meta VALUES ('report', ?)", (json.dumps(report),))
+    db.execute("INSERT INTO meta VALUES ('suite', ?)", (json.dumps(suite),))
+    db.execute("INSERT INTO meta VALUES ('profile', ?)", (json.dumps(profile),))
+
+    def evaluation(tid, kind, point, p1, v1, p2, v2, returns):
+        db.execute("INSERT INTO evaluations VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+                   (tid, kind, point, p1, v1, p2, v2, json.dumps(returns),
+                    float(np.mean(returns)), float(np.std(returns)), len(returns)))
+
+    for env, params in envs.items():
+        for alg in ALGORITHMS:
+            for seed in SEEDS:
+                tid = trial_id(env, alg, seed)
+                status, error = "done", None
+                if (env, alg, seed) == FAILED:
+                    status, error = "failed", "Traceback...\nRuntimeError: simulation diverged"
+                if (env, alg, seed) == PENDING:
+                    status = "pending"
+                curriculum = "self-paced-gamma" if alg == "qarl" else ""
+                db.execute("INSERT INTO trials VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                           (tid, suite, profile, env, alg, curriculum, seed, "{}", status, error,
+                            1.0, 2.0, 4000, 1300, 12.5))
+                if status == "pending":
+                    continue
+                # the failed trial got as far as its nominal point: real rows, not to be counted
+                evaluation(tid, "nominal", 0, None, None, None, None,
+                           nominal_returns(env, alg, seed))
+                if status == "failed":
+                    continue
+                if alg != "sac":
+                    evaluation(tid, "adversary", 0, None, None, None, None,
+                               point_returns(env, alg, seed, 30.0))
+                if alg == "qarl":
+                    evaluation(tid, "best_response", 0, None, None, None, None,
+                               point_returns(env, alg, seed, 50.0))
+                point = 0
+                for name in sorted(params):
+                    for j, v in enumerate(params[name]):
+                        evaluation(tid, "sweep", point, name, v, None, None,
+                                   point_returns(env, alg, seed, 5.0 * j))
+                        point += 1
+                (p1, v1s), (p2, v2s) = list(params.items())
+                for i, a in enumerate(v1s):
+                    for j, b in enumerate(v2s):
+                        evaluation(tid, "grid", i * len(v2s) + j, p1, a, p2, b,
+                                   point_returns(env, alg, seed, 4.0 * i + 2.0 * j))
+                for it in range(4):
+                    curve = {"return/nominal": 10.0 * it + seed}
+                    if alg != "sac":
+                        curve["return/adversary"] = 8.0 * it + seed
+                    if alg == "qarl":
+                        curve["curriculum/mean"] = 0.05 - 0.01 * it
+                    for metric, value in curve.items():
+                        db.execute("INSERT INTO curves VALUES (?,?,?,?,?,?,?)",
+                                   (tid, it, 1000 * (it + 1), 300 * (it + 1), 3.0 * it, metric,
+                                    value))
+    db.commit()
+    db.close()
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    folder = tmp_path / "mujoco-quick"
+    folder.mkdir()
+    write_store(folder / "results.sqlite")
+    return folder
+
+
+@pytest.fixture(scope="session")
+def shared_run_dir(tmp_path_factory):
+    """One store for the tests that only read it (session-wide: written once)."""
+    folder = tmp_path_factory.mktemp("runs") / "mujoco-quick"
+    folder.mkdir()
+    write_store(folder / "results.sqlite")
+    return folder
+
+
+@pytest.fixture
+def make_store():
+    return write_store
+
+
+@pytest.fixture(scope="session")
+def registry():
+    from qarl_bench.plugins import metrics, reporters
+    from qarl_bench.registry import Registry
+
+    reg = Registry()
+    metrics.register_metrics(registry=reg)
+    reporters.register_reporters(registry=reg)
+    return reg
