@@ -29,6 +29,7 @@ from qarl_bench.evaluation import (
     plan_points,
 )
 from qarl_bench.plugins.random_agent import RandomAgent, RandomParams
+from qarl_bench.rollout import run_episodes
 
 HORIZON = 4
 
@@ -274,30 +275,41 @@ def test_config_defaults_and_forbidden_keys():
 
 
 def test_cartpole_swingup_real_physics():
-    envs_module = pytest.importorskip("qarl_bench.envs")
-    if not hasattr(envs_module, "load"):
-        pytest.skip("qarl_bench.envs.load is not there yet")
-    os.environ.setdefault("MUJOCO_GL", "disable")
-    env = envs_module.load("cartpole-swingup", horizon=20)
-    registry_decl = getattr(env, "decl", None)
-    robustness = {
-        "pole_mass": PerturbationDecl(kind="mass", body="pole_1", range=(0.05, 0.15), points=2),
-    }
-    decl = registry_decl or DECL.model_copy(update={"id": "cartpole-swingup"})
-    decl = decl.model_copy(update={"robustness": robustness})
-    ctx = AgentContext(spec=env.spec, make_env=lambda: envs_module.load("cartpole-swingup",
-                                                                        horizon=20),
-                       seeds=[0, 1], budget=Budget(iterations=1, episodes_per_phase=1, horizon=20))
-    agent = AgentWithAdversary(RandomParams(), ctx)
-    cfg = EvaluationConfig(episodes=2, grid=False)
-    rows = list(evaluate(agent, ctx.make_env, decl, cfg, 2))
+    envs = pytest.importorskip("qarl_bench.envs")
+
+    def make_env():
+        return envs.load("cartpole-swingup", horizon=20)
+
+    probe = make_env()
+    # two values per parameter keep it short; the preset's own parameters and bodies
+    robustness = {name: p.model_copy(update={"points": 2})
+                  for name, p in probe.decl.robustness.items()}
+    decl = probe.decl.model_copy(update={"robustness": robustness})
+
+    class PushingAgent(RandomAgent):
+        def adversary(self):
+            return ConstantPolicy(1.0, dim=probe.spec.adversary_action_dim)
+
+    ctx = AgentContext(spec=probe.spec, make_env=make_env, seeds=[0, 1],
+                       budget=Budget(iterations=1, episodes_per_phase=1, horizon=20))
+    agent = PushingAgent(RandomParams(), ctx)
+    cfg = EvaluationConfig(episodes=2)
+    rows = list(evaluate(agent, make_env, decl, cfg, 2))
     kinds = [r.kind for _, r in rows]
-    assert kinds.count("nominal") == 2 and kinds.count("sweep") == 4
-    assert kinds.count("adversary") == 2
+    assert len(rows) == 2 * count_points(decl, cfg, has_adversary=True) == 2 * (1 + 1 + 4 + 4)
+    assert kinds.count("grid") == 8 and kinds.count("adversary") == 2
     for _, r in rows:
-        assert len(r.returns) == 2 and all(np.isfinite(r.returns))
-        assert all(0.0 <= x <= 20.0 for x in r.returns)  # dm_control rewards are in [0, 1]
-    # evaluation is reproducible: same seeds, deterministic policies, restored physics
-    again = list(evaluate(agent, ctx.make_env, decl, cfg, 2))
-    assert again == rows
-    env.close()
+        assert len(r.returns) == 2 and all(0.0 <= x <= 20.0 for x in r.returns)  # rewards in [0, 1]
+    by = {(r.kind, r.point): r.returns for i, r in rows if i == 0}
+    seeds = episode_seeds(cfg, "adversary", 0, 2)[None]
+    unpushed = run_episodes([make_env()], agent.protagonist(), None, seeds)[0]
+    assert tuple(unpushed) != by[("adversary", 0)]  # the push changes the same episodes
+    # reproducible: same seeds, deterministic policies, physics restored after every point
+    assert list(evaluate(agent, make_env, decl, cfg, 2)) == rows
+    assert evaluate_once_nominal(agent, make_env, decl) == by[("nominal", 0)]
+    probe.close()
+
+
+def evaluate_once_nominal(agent, make_env, decl):
+    cfg = EvaluationConfig(episodes=2, adversary=False, sweeps=False, grid=False)
+    return next(iter(evaluate(agent, make_env, decl, cfg, 1)))[1].returns
