@@ -178,6 +178,9 @@ class Resolver:
             for key, value in entry.robustness.items():
                 if value is None:
                     robustness.pop(key, None)
+                elif isinstance(value, dict) and isinstance(robustness.get(key), dict) \
+                        and "kind" not in value:
+                    robustness[key] = {**robustness[key], **value}  # e.g. {points: 5}
                 else:
                     robustness[key] = value
             merged["robustness"] = robustness
@@ -274,11 +277,12 @@ class Resolver:
         out = []
         for cname, clabel, cparams in variants:
             base = entry.label or entry.name
-            default = cname is None or cname == caps.default_curriculum and not isinstance(refs, list)
-            label = base if default else f"{base}[{clabel}]"
+            single = not isinstance(refs, list)
+            plain = cname is None or single and (entry.label or cname == caps.default_curriculum)
+            label = base if plain else f"{base}[{clabel}]"
             out.append({"name": entry.name, "label": label, "params": params, "curriculum": cname,
                         "curriculum_label": clabel, "curriculum_params": cparams, "path": path,
-                        "component": component})
+                        "component": component, "environments": entry.environments})
         return out
 
     # --- whole suite -------------------------------------------------------------------------------
@@ -313,9 +317,12 @@ class Resolver:
         for dup in sorted({i for i in ids if ids.count(i) > 1}):
             self.fail(("environments",), f"two environments share the id {dup!r}: give one an id:")
         algos = [a for i, e in enumerate(suite.algorithms) for a in self.algorithm(i, e)]
-        labels = [a["label"] for a in algos]
-        for dup in sorted({i for i in labels if labels.count(i) > 1}):
-            self.fail(("algorithms",), f"two algorithms share the label {dup!r}: give one a label:")
+        for algo in algos:
+            for j, name in enumerate(algo["environments"] or []):
+                if name not in ids:
+                    self.fail(algo["path"] + ("environments", j),
+                              f"no environment has the id {name!r}{did_you_mean(name, ids)}")
+        owner: dict[tuple[str, str], Loc] = {}
         evaluation = self.block("evaluation", "qarl_bench.evaluation", "EvaluationConfig", suite)
         report = self.block("report", "qarl_bench.report", "ReportConfig", suite)
         trials: list[Trial] = []
@@ -325,6 +332,13 @@ class Resolver:
             for algo in algos:
                 if env is None:
                     continue
+                if algo["environments"] is not None and env.id not in algo["environments"]:
+                    continue
+                if (env.id, algo["label"]) in owner:
+                    self.fail(algo["path"], f"two algorithm entries give environment {env.id!r} the "
+                                            f"label {algo['label']!r}: give one a label:")
+                    continue
+                owner[(env.id, algo["label"])] = algo["path"]
                 if algo["component"].capabilities.needs_adversary and env.adversary is None:
                     self.fail(algo["path"], f"algorithm {algo['name']!r} needs an adversary, but "
                                             f"environment {env.id!r} declares none (adversary:)")

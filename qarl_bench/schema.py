@@ -58,6 +58,9 @@ class AlgorithmEntry(Params):
     curriculum: CurriculumRef | list[CurriculumRef] | None = Field(
         None, description="one curriculum, or a list (one variant each), by name or label"
     )
+    environments: list[str] | None = Field(
+        None, description="only these environment ids (e.g. a task-specific threshold); default all"
+    )
 
 
 class EnvironmentEntry(Params):

@@ -1,0 +1,94 @@
+# The QARL paper's dm_control study (Reddi et al., ICLR 2024): every task of the paper against the
+# paper's adversaries, SAC, RARL, QARL, Force-Curriculum, MixedNE-LD and CAT, paper budgets.
+#
+#   qarl-bench run suites/mujoco.yaml --profile quick    # ~15 min on 2 cores, every figure
+#   qarl-bench run suites/mujoco.yaml --profile smoke    # seconds (tests)
+#   qarl-bench run suites/mujoco.yaml --profile paper    # the full study (weeks of CPU time)
+name: mujoco
+description: QARL paper study on the dm_control suite
+seeds: 5
+budget: {iterations: 200, episodes_per_phase: 5, horizon: 500, checkpoint_every: 5}
+
+environments:
+  - cheetah-run
+  - walker-walk
+  - walker-run
+  - hopper-hop
+  - cartpole-balance
+  - cartpole-balance_sparse
+  - cartpole-swingup
+  - cartpole-swingup_sparse
+  - pendulum-swingup
+  - acrobot-swingup
+  - acrobot-swingup_sparse
+  - reacher-easy
+  - reacher-hard
+  - ball_in_cup-catch
+  - quadruped-walk
+  - quadruped-run
+
+# The performance threshold xi of the self-paced curricula is task-specific (PAPER.md): 10 by
+# default, 1 on hopper, 100 on quadruped.
+curricula:
+  qarl-default: {name: self-paced-gamma, xi: 10}
+  qarl-hopper: {name: self-paced-gamma, xi: 1}
+  qarl-quadruped: {name: self-paced-gamma, xi: 100}
+
+algorithms:
+  - sac
+  - rarl
+  - {name: qarl, label: qarl, curriculum: qarl-default,
+     environments: [cheetah-run, walker-walk, walker-run, cartpole-balance, cartpole-balance_sparse,
+                    cartpole-swingup, cartpole-swingup_sparse, pendulum-swingup, acrobot-swingup,
+                    acrobot-swingup_sparse, reacher-easy, reacher-hard, ball_in_cup-catch]}
+  - {name: qarl, label: qarl, curriculum: qarl-hopper, environments: [hopper-hop]}
+  - {name: qarl, label: qarl, curriculum: qarl-quadruped, environments: [quadruped-walk, quadruped-run]}
+  - force-curriculum
+  - {name: mixedne-ld, params: {delta: 0.1}}
+  - cat
+
+evaluation:
+  episodes: 20
+  deterministic: true
+  nominal: true
+  adversary: true
+  sweeps: true
+  grid: true
+
+report: {reference: sac}
+
+profiles:
+  paper: {}
+
+  # Every figure of the report in about 15 minutes on 2 cores: one task, 3 seeds, short training.
+  # Far too short to rank the algorithms: it shows the machinery, not the paper's result.
+  quick:
+    seeds: 3
+    budget: {iterations: 10, episodes_per_phase: 2, horizon: 500, checkpoint_every: 2}
+    environments:
+      - preset: cartpole-swingup
+        robustness: {pole_mass: {points: 5}, cart_mass: {points: 5}}
+    curricula:
+      qarl-default: {name: self-paced-gamma, xi: 5}
+    algorithms:
+      - {name: sac, params: {learning_starts: 1000, actor_starts: 1000}}
+      - {name: rarl, params: {learning_starts: 1000, actor_starts: 1000}}
+      - {name: qarl, label: qarl, curriculum: qarl-default,
+         params: {learning_starts: 1000, actor_starts: 1000}}
+      - {name: force-curriculum, params: {learning_starts: 1000, actor_starts: 1000}}
+      - {name: mixedne-ld, params: {learning_starts: 1000}}
+      - {name: cat, params: {learning_starts: 1000, actor_starts: 1000}}
+    evaluation: {episodes: 5, best_response: {steps: 6000}}
+
+  # Seconds: tiny networks and budgets; for tests and for checking an installation.
+  smoke:
+    seeds: 2
+    budget: {iterations: 2, episodes_per_phase: 1, horizon: 30, checkpoint_every: 1}
+    environments:
+      - preset: cartpole-swingup
+        robustness: {pole_mass: {points: 3}, cart_mass: {points: 3}}
+    algorithms:
+      - {name: sac, params: {hidden: [32, 32], batch_size: 16, learning_starts: 20, actor_starts: 20}}
+      - {name: qarl, label: qarl, curriculum: qarl-default,
+         params: {hidden: [32, 32], batch_size: 16, learning_starts: 20, actor_starts: 20}}
+    evaluation: {episodes: 1, curve_episodes: 1}
