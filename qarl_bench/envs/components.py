@@ -19,7 +19,7 @@ from qarl_bench.envs.gymnasium_env import GymnasiumEnv
 from qarl_bench.envs.navigation import NavigationEnv
 from qarl_bench.envs.perturbation import body_names, perturbation_problems
 from qarl_bench.envs.presets import dm_control_presets, gymnasium_presets
-from qarl_bench.errors import UserError, did_you_mean
+from qarl_bench.errors import did_you_mean
 
 Problems = list[tuple[tuple[str | int, ...], str]]
 
@@ -58,6 +58,8 @@ def validate_dm_control(decl: EnvironmentDecl) -> Problems:
          f"{decl.task}: " + ", ".join(f"{k} ({v})" for k, v in cls.OPTIONS.items()))
         for key in decl.options if key not in cls.OPTIONS
     ]
+    if decl.options.get("upright_start") and not decl.task.startswith("quadruped/"):
+        problems.append((("options", "upright_start"), "upright_start is for quadruped tasks"))
     if cls is NavigationEnv and decl.options.get("wind") and decl.adversary is None:
         problems.append((("options", "wind"), "the wind needs an adversary: the bodies and axes it "
                          "pushes (e.g. every body: [y])"))
@@ -74,8 +76,8 @@ def validate_gymnasium(decl: EnvironmentDecl) -> Problems:
         return [(("task",), problem)]
     try:
         model = _gym_model(decl.task, json.dumps(decl.options, sort_keys=True))
-    except UserError as exc:
-        return [(("options",), str(exc))]
+    except Exception as exc:  # gymnasium rejects bad options with assorted exception types
+        return [(("options",), f"gymnasium {decl.task} rejects options {decl.options}: {exc}")]
     return _model_problems(decl, model, GymnasiumEnv.options)
 
 

@@ -10,6 +10,7 @@ order. ``reset(seed)`` reseeds the task's RandomState, which is all the randomne
 
 from __future__ import annotations
 
+import types
 from functools import cache
 
 import mujoco
@@ -70,8 +71,12 @@ def _flattener(observation):
 
 
 class DmControlEnv(MujocoTwoPlayerEnv):
-    OPTIONS = {"upright_termination": "end the episode once the torso's upright <= this value "
-               "(quadruped default 0.0; null: never)"}
+    OPTIONS = {
+        "upright_termination": "end the episode once the torso's upright <= this value "
+                               "(quadruped default 0.0; null: never)",
+        "upright_start": "quadruped: start upright with a random heading instead of the suite's "
+                         "random 3-D orientation (default false)",
+    }
 
     def __init__(self, decl: EnvironmentDecl, horizon: int):
         unknown = sorted(set(decl.options) - set(self.OPTIONS))
@@ -84,6 +89,12 @@ class DmControlEnv(MujocoTwoPlayerEnv):
         # Only tasks that override it can end an episode; skipping the call saves a step's overhead.
         self._termination = type(self.task).get_termination is not Task.get_termination
         domain = decl.task.split("/")[0]
+        if decl.options.get("upright_start"):
+            if domain != "quadruped":
+                raise UserError("options.upright_start is for quadruped tasks")
+            from qarl_bench.envs.navigation import upright_start
+
+            self.task.initialize_episode = types.MethodType(upright_start, self.task)
         default = 0.0 if domain in UPRIGHT_TERMINATION else None
         self._upright_below = decl.options.get("upright_termination", default)
         spec = self._env.action_spec()

@@ -45,14 +45,21 @@ def _model_xml() -> bytes:
     return etree.tostring(root, pretty_print=True)
 
 
+def upright_start(task: base.Task, physics) -> None:
+    """Start upright at the origin with a random heading (the suite's quadruped tasks draw a random
+    3-D orientation instead, so with ``upright <= 0`` termination about half their episodes end at
+    the first step)."""
+    heading = task.random.uniform(0, 2 * np.pi)
+    orientation = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
+    quadruped._find_non_contacting_height(physics, orientation)
+    base.Task.initialize_episode(task, physics)
+
+
 class ReachGoal(base.Task):
     """Walk to the goal sphere; reward falls off exponentially with the distance to it."""
 
     def initialize_episode(self, physics):
-        heading = self.random.uniform(0, 2 * np.pi)
-        orientation = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
-        quadruped._find_non_contacting_height(physics, orientation)
-        super().initialize_episode(physics)
+        upright_start(self, physics)
 
     def get_observation(self, physics):
         obs = collections.OrderedDict(quadruped._common_observations(physics))
