@@ -23,10 +23,21 @@ from qarl_bench.report.measures import (
 DASH = "–"
 
 
-def fmt(iv: aggregate.Interval, digits: int = 1, n: int | None = None) -> str:
-    """'12.3 [10.1, 14.5]', with '(n=3)' when it rests on fewer seeds than its row says."""
+def decimals(*values: float) -> int:
+    """Decimals that show about four significant digits of the largest value (0 to 6)."""
+    largest = max((abs(v) for v in values if np.isfinite(v)), default=0.0)
+    return 1 if largest == 0 else int(np.clip(3 - np.floor(np.log10(largest)), 0, 6))
+
+
+def fmt(iv: aggregate.Interval, digits: int | None = None, n: int | None = None) -> str:
+    """'123.4 [110.1, 134.5]', with '(n=3)' when it rests on fewer seeds than its row says.
+
+    ``digits`` None: about four significant digits (returns range from 1e-3 to 1e3 across tasks).
+    """
     if iv.n == 0 or not np.isfinite(iv.estimate):
         return DASH
+    if digits is None:
+        digits = decimals(iv.estimate, iv.low, iv.high)
     text = f"{iv.estimate:.{digits}f} [{iv.low:.{digits}f}, {iv.high:.{digits}f}]"
     return text if n is None or iv.n == n else f"{text} (n={iv.n})"
 

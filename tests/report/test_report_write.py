@@ -245,4 +245,17 @@ def test_a_store_written_by_the_run_store_module(tmp_path, registry):
     cfg = ReportConfig(bootstrap=20, formats=("markdown", "csv"))
     write_report([tmp_path / "run"], tmp_path / "out", cfg, registry=registry)
     md = (tmp_path / "out" / "index.md").read_text()
-    assert md_row(md, "cartpole-swingup", "sac")[3].startswith("2.5 [")  # mean of 2.0 and 3.0
+    assert md_row(md, "cartpole-swingup", "sac")[3].startswith("2.500 [")  # mean of 2.0 and 3.0
+
+
+def test_numbers_keep_their_significant_digits():
+    from qarl_bench.aggregate import Interval
+    from qarl_bench.report.document import fmt
+
+    assert fmt(Interval(250.04, 240.0, 260.0, 3, 1)) == "250.0 [240.0, 260.0]"
+    assert fmt(Interval(1234.5, 1000.0, 1500.0, 3, 1)) == "1234 [1000, 1500]"
+    assert fmt(Interval(0.000157, 0.0001, 0.0002, 2, 1)) == "0.000157 [0.000100, 0.000200]"
+    assert fmt(Interval(-55.5, -60.25, -50.0, 2, 1)) == "-55.50 [-60.25, -50.00]"
+    assert fmt(Interval(0.0, 0.0, 0.0, 2, 1)) == "0.0 [0.0, 0.0]"
+    assert fmt(Interval(0.5, 0.25, 0.75, 4, 1), 2, n=5) == "0.50 [0.25, 0.75] (n=4)"
+    assert fmt(Interval(float("nan"), float("nan"), float("nan"), 0, 0)) == "–"
