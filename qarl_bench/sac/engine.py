@@ -1,0 +1,169 @@
+"""Training rollouts shared by every SAC-family algorithm (SAC, RARL, QARL and the baselines).
+
+One *phase* resets all K environments, then runs exactly ``episodes * horizon`` env steps in each.
+An episode that terminates early is reset with a fresh seed and the phase goes on, so the K seeds
+stay in lockstep (one batched policy call per step serves all of them) and the budget is exact. The
+last episode is cut at the phase's end if it has not finished; it is bootstrapped like a time-limit
+truncation and left out of the reported episodes.
+
+Exactly one player learns in a phase: its transitions are stored and its gradient steps run every
+``update_every`` of its env steps. The other player is frozen and acts stochastically; its
+transitions are not stored. The adversary's reward is -r.
+
+Per-episode values (QARL's temperature, Force-Curriculum's force budget) are laid out as (K, n):
+an episode that starts at step t of the phase uses column ``min(t // horizon, n - 1)``, so without
+early terminations episode i uses value i.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import torch
+
+from qarl_bench.api import TwoPlayerEnv
+from qarl_bench.sac.buffer import make_rows
+from qarl_bench.sac.learner import SAC
+
+ActionTransform = Callable[
+    [torch.Tensor, torch.Tensor, torch.Tensor | None, np.ndarray],
+    tuple[torch.Tensor, torch.Tensor | None],
+]
+"""(augmented obs (K, O), protagonist action (K, A), adversary action (K, B) or None, episode
+slot (K,)) -> the actions the environments execute; stored actions stay the players' own."""
+
+
+@dataclass
+class PhaseResult:
+    """Per seed, the episodes that finished inside the phase."""
+
+    values: list[list[float]] = field(default_factory=list)  # the episode's value (nan: none)
+    returns: list[list[float]] = field(default_factory=list)  # undiscounted protagonist return
+    discounted: list[list[float]] = field(default_factory=list)  # discounted protagonist return
+    env_steps: int = 0  # per environment
+
+    def mean_return(self, seed: int) -> float:
+        r = self.returns[seed]
+        return float(np.mean(r)) if r else float("nan")
+
+    def pairs(self, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """(values, discounted returns) of a seed's finished episodes, for its curriculum."""
+        return np.asarray(self.values[seed]), np.asarray(self.discounted[seed])
+
+
+def _augment(obs: np.ndarray, values: np.ndarray | None) -> np.ndarray:
+    if values is None:
+        return obs.astype(np.float32)
+    return np.concatenate([obs, values[:, None]], axis=1, dtype=np.float32)
+
+
+def _per_episode(x: float | np.ndarray | None, k: int, n: int) -> np.ndarray | None:
+    if x is None:
+        return None
+    x = np.asarray(x, dtype=np.float64)
+    return np.broadcast_to(x, (k, n)) if x.ndim == 0 else x.reshape(k, n)
+
+
+def run_phase(
+    envs: Sequence[TwoPlayerEnv],
+    *,
+    protagonist: SAC,
+    adversary: SAC | None,
+    learner: Literal["protagonist", "adversary"],
+    episodes: int,
+    episode_rngs: Sequence[np.random.Generator],
+    values: np.ndarray | None = None,
+    temperatures: np.ndarray | None = None,
+    adversary_scale: float | np.ndarray = 1.0,
+    transform: ActionTransform | None = None,
+    on_episode: Callable[[int, float, float, float], None] | None = None,
+) -> PhaseResult:
+    """Run one phase of ``episodes * horizon`` steps in each of the K environments.
+
+    values: (K, episodes) appended to both players' observations (None: nothing appended).
+    temperatures: (K, episodes) stored with the learner's transitions (its per-transition
+    temperature when it does not learn its own; None: 0). adversary_scale: a number or
+    (K, episodes) multiplying the adversary's action before the environment scales it to its bound.
+    on_episode(seed index, value, return, discounted return) is called for each finished episode.
+    """
+    k, spec = len(envs), envs[0].spec
+    horizon, gamma, steps = spec.horizon, spec.gamma, episodes * spec.horizon
+    learning = protagonist if learner == "protagonist" else adversary
+    if learning is None:
+        raise ValueError("the adversary cannot learn in a phase without an adversary")
+    values = _per_episode(values, k, episodes)
+    temperatures = _per_episode(0.0 if temperatures is None else temperatures, k, episodes)
+    scale = _per_episode(adversary_scale, k, episodes)
+    expected_obs = spec.obs_dim + (0 if values is None else 1)
+    for player in (protagonist, adversary):
+        if player is not None and player.obs_dim != expected_obs:
+            raise ValueError(f"{player.role} expects obs of {player.obs_dim}, not {expected_obs}")
+
+    device = protagonist.device
+    noise_p = protagonist.action_noise(steps)
+    noise_a = adversary.action_noise(steps) if adversary is not None else None
+    uniform_warmup = learning.params.warmup_actions == "uniform"
+    sign = 1.0 if learner == "protagonist" else -1.0
+    seeds = np.arange(k)
+    result = PhaseResult([[] for _ in envs], [[] for _ in envs], [[] for _ in envs], steps)
+
+    obs = np.stack([env.reset(int(rng.integers(2**31))) for env, rng in zip(envs, episode_rngs,
+                                                                            strict=True)])
+    slot = np.zeros(k, dtype=np.int64)
+    ep_return, ep_discounted, ep_t = np.zeros(k), np.zeros(k), np.zeros(k, dtype=np.int64)
+    for t in range(steps):
+        value = None if values is None else values[seeds, slot]
+        x = _augment(obs, value)
+        x_t = torch.from_numpy(x).to(device)
+        warm = uniform_warmup and learning.warming_up()
+        a_p = protagonist.act(x_t, noise_p[:, t])
+        if warm and learning is protagonist:
+            a_p = torch.erf(noise_p[:, t] / math.sqrt(2.0))  # uniform on (-1, 1)
+        a_a = None
+        if adversary is not None:
+            a_a = adversary.act(x_t, noise_a[:, t])
+            if warm and learning is adversary:
+                a_a = torch.erf(noise_a[:, t] / math.sqrt(2.0))
+        own = a_p if learning is protagonist else a_a
+        e_p, e_a = (a_p, a_a) if transform is None else transform(x_t, a_p, a_a, slot)
+        host = torch.cat([own, e_p] + ([] if e_a is None else [e_a]), dim=1).cpu().numpy()
+        own_np = host[:, : own.shape[1]]
+        e_p_np = host[:, own.shape[1] : own.shape[1] + e_p.shape[1]].astype(np.float64)
+        e_a_np = None
+        if e_a is not None:
+            e_a_np = host[:, own.shape[1] + e_p.shape[1] :].astype(np.float64)
+            e_a_np *= scale[seeds, slot][:, None]
+
+        next_obs = np.empty_like(obs)
+        reward = np.empty(k)
+        terminated = np.zeros(k, dtype=bool)
+        ended = np.zeros(k, dtype=bool)
+        for i, env in enumerate(envs):
+            o, r, term, trunc = env.step(e_p_np[i], None if e_a_np is None else e_a_np[i])
+            next_obs[i], reward[i], terminated[i], ended[i] = o, r, term, term or trunc
+        learning.observe(torch.from_numpy(make_rows(
+            x, own_np, sign * reward, _augment(next_obs, value), terminated.astype(np.float32),
+            temperatures[seeds, slot],
+        )).to(device))
+
+        ep_return += reward
+        ep_discounted += gamma**ep_t * reward
+        ep_t += 1
+        obs = next_obs
+        for i in np.flatnonzero(ended):
+            v = float("nan") if value is None else float(value[i])
+            result.values[i].append(v)
+            result.returns[i].append(float(ep_return[i]))
+            result.discounted[i].append(float(ep_discounted[i]))
+            if on_episode is not None:
+                on_episode(int(i), v, float(ep_return[i]), float(ep_discounted[i]))
+            if t + 1 < steps:
+                obs[i] = envs[i].reset(int(episode_rngs[i].integers(2**31)))
+                slot[i] = min((t + 1) // horizon, episodes - 1)
+                ep_return[i] = ep_discounted[i] = 0.0
+                ep_t[i] = 0
+    return result

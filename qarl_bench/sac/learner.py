@@ -1,0 +1,262 @@
+"""Soft actor-critic for one player, batched over K seeds.
+
+Each seed has its own actor, twin critics, target critics, temperature, replay buffer and random
+streams; they share only the arithmetic. Losses are summed over seeds, so every seed receives the
+gradient of its own loss alone, and Adam acts elementwise, so the K optimisations never mix.
+
+The entropy temperature is either learned per seed (target entropy -dim(A)) or read from the
+replay buffer: each transition then carries the temperature it was played at, and the losses use
+that value (the QARL adversary, whose temperature the curriculum sets episode by episode).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import functools
+import math
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import torch
+from pydantic import Field, PositiveFloat, PositiveInt
+
+from qarl_bench.api import Params
+from qarl_bench.sac.buffer import ReplayBuffer
+from qarl_bench.sac.nets import TanhGaussianActor, TwinCritic
+from qarl_bench.sac.seeding import load_torch_states, per_seed_randn, torch_states, torch_streams
+
+
+class SACParams(Params):
+    """The soft actor-critic settings of every player (defaults: the QARL paper's)."""
+
+    hidden: tuple[PositiveInt, ...] = Field(
+        (256, 256, 256), description="hidden layer widths of the actor and of each critic"
+    )
+    activation: Literal["relu", "tanh", "elu"] = Field("relu", description="hidden activation")
+    actor_lr: PositiveFloat = Field(1e-4, description="Adam learning rate of the actor")
+    critic_lr: PositiveFloat = Field(3e-4, description="Adam learning rate of the twin critics")
+    temperature_lr: PositiveFloat = Field(3e-4, description="Adam learning rate of log temperature")
+    batch_size: PositiveInt = Field(256, description="transitions per gradient step")
+    tau: float = Field(0.005, gt=0, le=1, description="Polyak rate of the target critics")
+    buffer_size: PositiveInt = Field(
+        1_000_000, description="replay capacity per player and seed (allocated: at most the "
+        "transitions the trial can store)"
+    )
+    learning_starts: int = Field(
+        3000, ge=1, description="stored transitions before the critics start updating"
+    )
+    actor_starts: int = Field(
+        5000, ge=1, description="stored transitions before the actor and temperature update"
+    )
+    initial_temperature: PositiveFloat = Field(0.005, description="initial entropy temperature")
+    target_entropy: float | None = Field(
+        None, description="target entropy of the learned temperature (None: -dim(A))"
+    )
+    update_every: PositiveInt = Field(
+        3, description="env steps of the learning player between gradient updates"
+    )
+    gradient_steps: PositiveInt = Field(1, description="gradient steps at each update")
+    warmup_actions: Literal["policy", "uniform"] = Field(
+        "policy", description="how the learning player acts before learning_starts: its "
+        "(untrained) stochastic policy, or uniform random actions as SB3 does"
+    )
+    device: str | None = Field(
+        None, description="torch device, e.g. 'cuda' (None: the host's choice for the trial)"
+    )
+    precision: Literal["fp32", "bf16"] | None = Field(
+        None, description="bf16 runs the networks under autocast (None: the host's choice)"
+    )
+
+    def update_rate(self) -> float:
+        """Gradient steps per env step of the learning player."""
+        return self.gradient_steps / self.update_every
+
+
+class SAC:
+    """One player (protagonist or adversary) of K seeds: networks, optimisers, buffer, RNG."""
+
+    def __init__(
+        self,
+        params: SACParams,
+        *,
+        obs_dim: int,
+        act_dim: int,
+        seeds: Sequence[int],
+        role: str,
+        gamma: float,
+        capacity: int,
+        device: str | torch.device = "cpu",
+        precision: str = "fp32",
+        learn_temperature: bool = True,
+    ):
+        self.params, self.role, self.gamma = params, role, gamma
+        self.k, self.obs_dim, self.act_dim = len(seeds), obs_dim, act_dim
+        self.device = torch.device(device)
+        self.bf16 = precision == "bf16"
+        self.learn_temperature = learn_temperature
+        self.target_entropy = (
+            -float(act_dim) if params.target_entropy is None else params.target_entropy
+        )
+        k, hidden, act = self.k, params.hidden, params.activation
+
+        init = torch_streams(seeds, role, "init")
+        self.actor = TanhGaussianActor(k, obs_dim, act_dim, hidden, act)
+        self.critic = TwinCritic(k, obs_dim, act_dim, hidden, act)
+        self.actor.reset(init)
+        self.critic.reset(init)
+        self.actor.to(self.device)
+        self.critic.to(self.device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.log_temperature = torch.nn.Parameter(
+            torch.full((k,), math.log(params.initial_temperature), device=self.device)
+        )
+        # The fused kernel is elementwise like the plain one (seeds stay independent), ~8% faster.
+        adam = functools.partial(torch.optim.Adam, fused=True)
+        self.actor_opt = adam(self.actor.parameters(), lr=params.actor_lr)
+        self.critic_opt = adam(self.critic.parameters(), lr=params.critic_lr)
+        self.temperature_opt = adam([self.log_temperature], lr=params.temperature_lr)
+        self.buffer = ReplayBuffer(k, capacity, obs_dim, act_dim, self.device)
+        self.update_rng = torch_streams(seeds, role, "update", device=self.device)
+        self.act_rng = torch_streams(seeds, role, "act", device=self.device)
+        self.stored = 0  # transitions inserted, per seed (all seeds insert together)
+        self.updates = 0  # gradient steps, per seed
+        self._logs: dict[str, torch.Tensor] = {}
+        self._log_counts: dict[str, int] = {}
+
+    # --- acting ------------------------------------------------------------------------------------
+    def autocast(self) -> contextlib.AbstractContextManager:
+        if not self.bf16:
+            return contextlib.nullcontext()
+        return torch.autocast(self.device.type, dtype=torch.bfloat16)
+
+    def action_noise(self, steps: int) -> torch.Tensor:
+        """Standard normal noise for ``steps`` acting steps of each seed: (K, steps, A)."""
+        return per_seed_randn(self.act_rng, (steps, self.act_dim), self.device)
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, noise: torch.Tensor | None) -> torch.Tensor:
+        """obs (K, O) -> actions (K, A); ``noise`` None means the deterministic (mean) action."""
+        with self.autocast():
+            return self.actor.act(obs, noise)
+
+    def warming_up(self) -> bool:
+        return self.buffer.size < self.params.learning_starts
+
+    def temperature(self) -> torch.Tensor:
+        return self.log_temperature.detach().exp()
+
+    # --- learning ----------------------------------------------------------------------------------
+    def observe(self, rows: torch.Tensor) -> None:
+        """Store one transition per seed and take the gradient steps that are due."""
+        self.buffer.add(rows)
+        self.stored += 1
+        p = self.params
+        if self.buffer.size >= p.learning_starts and self.stored % p.update_every == 0:
+            for _ in range(p.gradient_steps):
+                self.update(actor=self.stored >= p.actor_starts)
+
+    def update(self, actor: bool = True) -> None:
+        """One gradient step of the critics, then (if ``actor``) of the actor and temperature."""
+        p = self.params
+        batch = self.buffer.sample(p.batch_size, self.update_rng)
+        noise = per_seed_randn(self.update_rng, (p.batch_size, 2 * self.act_dim), self.device)
+        noise_next, noise_now = noise.split(self.act_dim, dim=-1)
+        if self.learn_temperature:
+            temperature = self.temperature().unsqueeze(1).expand(self.k, p.batch_size)
+        else:
+            temperature = batch.temperature
+
+        with torch.no_grad(), self.autocast():
+            next_action, next_log_prob = self.actor.sample(batch.next_obs, noise_next)
+            next_q = self.critic_target(batch.next_obs, next_action).min(dim=1).values
+            soft_value = next_q - temperature * next_log_prob
+            target = batch.reward + self.gamma * (1.0 - batch.done) * soft_value
+        with self.autocast():
+            q = self.critic(batch.obs, batch.action)
+        critic_loss = (q - target.unsqueeze(1)).pow(2).mean(dim=2).sum(dim=1)  # (K,)
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.sum().backward()
+        self.critic_opt.step()
+        self._log("loss/critic", critic_loss.detach())
+        self._log("q", q.detach().mean(dim=(1, 2)))
+
+        if actor:
+            self.critic.requires_grad_(False)
+            with self.autocast():
+                action, log_prob = self.actor.sample(batch.obs, noise_now)
+                q_new = self.critic(batch.obs, action).min(dim=1).values
+            actor_loss = (temperature * log_prob - q_new).mean(dim=1)
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.sum().backward()
+            self.actor_opt.step()
+            self.critic.requires_grad_(True)
+            log_prob = log_prob.detach()
+            if self.learn_temperature:
+                gap = (log_prob + self.target_entropy).mean(dim=1)
+                temperature_loss = -(self.log_temperature * gap).sum()
+                self.temperature_opt.zero_grad(set_to_none=True)
+                temperature_loss.backward()
+                self.temperature_opt.step()
+            self._log("loss/actor", actor_loss.detach())
+            self._log("entropy", -log_prob.mean(dim=1))
+
+        with torch.no_grad():
+            torch._foreach_lerp_(
+                list(self.critic_target.parameters()), list(self.critic.parameters()), p.tau
+            )
+        self._log("temperature", temperature.mean(dim=1))
+        self.updates += 1
+
+    # --- logging -----------------------------------------------------------------------------------
+    def _log(self, name: str, value: torch.Tensor) -> None:
+        if name in self._logs:
+            self._logs[name] += value
+            self._log_counts[name] += 1
+        else:
+            self._logs[name] = value.clone()
+            self._log_counts[name] = 1
+
+    def pop_logs(self) -> list[dict[str, float]]:
+        """Per seed, the mean of every logged quantity since the last call (one device sync)."""
+        names = sorted(self._logs)
+        out: list[dict[str, float]] = [{} for _ in range(self.k)]
+        if names:
+            table = torch.stack([self._logs[n] / self._log_counts[n] for n in names]).cpu()
+            for i, name in enumerate(names):
+                for s in range(self.k):
+                    out[s][name] = float(table[i, s])
+        self._logs.clear()
+        self._log_counts.clear()
+        return out
+
+    # --- checkpoint --------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "log_temperature": self.log_temperature.detach().clone(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "temperature_opt": self.temperature_opt.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "update_rng": torch_states(self.update_rng),
+            "act_rng": torch_states(self.act_rng),
+            "stored": self.stored,
+            "updates": self.updates,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        with torch.no_grad():
+            self.log_temperature.copy_(state["log_temperature"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.temperature_opt.load_state_dict(state["temperature_opt"])
+        self.buffer.load_state_dict(state["buffer"])
+        load_torch_states(self.update_rng, state["update_rng"])
+        load_torch_states(self.act_rng, state["act_rng"])
+        self.stored, self.updates = state["stored"], state["updates"]
