@@ -39,16 +39,23 @@ def default_jobs() -> int:
         return os.cpu_count() or 1
 
 
-def batch_size(trial: Trial, override: int | None) -> int:
+def batch_size(trial: Trial, override: int | None, configurations: int = 1, jobs: int = 1,
+               seeds: int = MAX_AUTO_BATCH) -> int:
+    """Seeds per process: the suite's or command line's choice; 'auto' keeps every core busy.
+
+    'auto' stacks up to 8 seeds of one configuration (faster per seed than one process each, see
+    benchmarks/), but splits them when there are fewer configurations than worker processes.
+    """
     registry = default_registry()
     caps = registry.get("algorithm", trial.algorithm).capabilities
     if not caps.seed_batching:
         return 1
     if override is not None:
         return override
-    if trial.seed_batch == "auto":
-        return MAX_AUTO_BATCH
-    return int(trial.seed_batch)
+    if trial.seed_batch != "auto":
+        return int(trial.seed_batch)
+    chunks = max(1, -(-jobs // max(1, configurations)))  # ceil(jobs / configurations)
+    return max(1, min(MAX_AUTO_BATCH, -(-seeds // chunks)))
 
 
 def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
@@ -115,7 +122,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     failed_before = sum(1 for t in plan.trials if stored[t.id]["status"] == "failed"
                         and t not in todo)
     groups: list[list[Trial]] = []
-    for key_trials in _by_batch(todo, seed_batch):
+    for key_trials in _by_batch(todo, seed_batch, jobs):
         groups += key_trials
     threads = 1
     jobs_list = []
@@ -165,10 +172,14 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     return summary
 
 
-def _by_batch(trials: list[Trial], override: int | None) -> list[list[list[Trial]]]:
-    by_size: dict[int, list[Trial]] = {}
+def _by_batch(trials: list[Trial], override: int | None, jobs: int) -> list[list[list[Trial]]]:
+    by_key: dict[str, list[Trial]] = {}
     for t in trials:
-        by_size.setdefault(batch_size(t, override), []).append(t)
+        by_key.setdefault(t.group_key, []).append(t)
+    by_size: dict[int, list[Trial]] = {}
+    for members in by_key.values():
+        size = batch_size(members[0], override, len(by_key), jobs, len(members))
+        by_size.setdefault(size, []).extend(members)
     return [group_trials(ts, size) for size, ts in sorted(by_size.items())]
 
 

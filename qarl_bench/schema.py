@@ -76,9 +76,9 @@ class EnvironmentEntry(Params):
         None, description="{bodies: {body: [axes]}, bound: N}; false removes a preset's adversary"
     )
     robustness: dict[str, Any] | None = Field(None, description="name -> perturbation declaration")
-    horizon: PositiveInt | None = None
-    gamma: float | None = Field(None, gt=0, le=1)
-    options: dict[str, Any] | None = None
+    horizon: PositiveInt | None = Field(None, description="control steps per episode (default: budget)")
+    gamma: float | None = Field(None, gt=0, le=1, description="discount (default 0.99)")
+    options: dict[str, Any] | None = Field(None, description="component-specific settings")
 
     @model_validator(mode="after")
     def _one_source(self) -> EnvironmentEntry:
@@ -99,7 +99,7 @@ class MatrixFilter(Params):
 
 class Suite(Params):
     name: str = Field(description="the suite's name; the default run folder is runs/<name>-<profile>")
-    description: str = ""
+    description: str = Field("", description="one line for the report")
     seeds: PositiveInt | list[NonNegativeInt] = Field(
         5, description="a count (seeds 0..n-1) or an explicit list"
     )
@@ -116,9 +116,15 @@ class Suite(Params):
     )
     evaluation: dict[str, Any] = Field(default_factory=dict, description="see the evaluation block")
     report: dict[str, Any] = Field(default_factory=dict, description="see the report block")
-    include: list[MatrixFilter] = Field(default_factory=list)
-    exclude: list[MatrixFilter] = Field(default_factory=list)
-    profiles: dict[str, dict[str, Any]] = Field(default_factory=dict)
+    include: list[MatrixFilter] = Field(
+        default_factory=list, description="keep only trials matching one {environment, algorithm, seed}"
+    )
+    exclude: list[MatrixFilter] = Field(
+        default_factory=list, description="drop trials matching one {environment, algorithm, seed}"
+    )
+    profiles: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="named overrides of any top-level key, chosen by --profile"
+    )
 
     @field_validator("name")
     @classmethod
