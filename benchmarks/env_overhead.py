@@ -7,8 +7,9 @@ Bare: dm_control's ``Environment.step`` (cheetah-run) and gymnasium's unwrapped 
 ``TwoPlayerEnv.step`` of the preset with the same actions and a zero adversary action (written to
 ``xfrc_applied`` every step), which gives the bare simulator's trajectory bit for bit, so the ratio is
 the wrapper's own cost. A third figure, with a random adversary, is for information only: forces change
-the physics (contacts), not just the wrapper's work. Each figure is the best of ``repeats``
-interleaved runs (the machine is shared).
+the physics (contacts), not just the wrapper's work. Rates are per second of this process's CPU
+time (the machine is shared, so wall time measures the neighbours too); each figure is the best of
+``repeats`` interleaved runs.
 """
 
 from __future__ import annotations
@@ -30,12 +31,12 @@ HORIZON = 500
 
 def _rate(step, reset, actions: np.ndarray) -> float:
     reset()
-    start = time.perf_counter()
+    start = time.process_time()
     for t, action in enumerate(actions):
         step(t, action)
         if (t + 1) % HORIZON == 0:
             reset()
-    return len(actions) / (time.perf_counter() - start)
+    return len(actions) / (time.process_time() - start)
 
 
 def bare_dm_control(actions):
