@@ -74,6 +74,9 @@ class ReportData:
     curves: dict[str, list[CurvePoint]]  # trial id -> its points, by metric then iteration
     reference: str = "sac"
     _groups: dict[tuple[str, str], list[TrialRecord]] = field(default_factory=dict, repr=False)
+    _by_kind: dict[tuple[str, str], list[EvalRecord]] = field(default_factory=dict, repr=False)
+    _grids: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict,
+                                                                         repr=False)
 
     def __post_init__(self) -> None:
         groups: dict[tuple[str, str], list[TrialRecord]] = defaultdict(list)
@@ -81,6 +84,11 @@ class ReportData:
             if t.done:
                 groups[(t.environment, t.algorithm)].append(t)
         self._groups = dict(groups)
+        by_kind: dict[tuple[str, str], list[EvalRecord]] = defaultdict(list)
+        for trial_id, rows in self.evaluations.items():
+            for r in rows:
+                by_kind[(trial_id, r.kind)].append(r)
+        self._by_kind = dict(by_kind)
 
     # --- what there is -----------------------------------------------------------------------------
     def environments(self) -> list[str]:
@@ -99,7 +107,7 @@ class ReportData:
         return [t for t in self.trials if not t.done]
 
     def rows(self, trial: TrialRecord, kind: str) -> list[EvalRecord]:
-        return [r for r in self.evaluations.get(trial.id, []) if r.kind == kind]
+        return self._by_kind.get((trial.id, kind), [])
 
     def parameters(self, environment: str, kind: str = "sweep") -> list[str]:
         """Swept parameters of an environment (sweep) or the grid's pair (grid), by name."""
@@ -129,13 +137,15 @@ class ReportData:
 
     def grid(self, trial: TrialRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(values_1 (n1,), values_2 (n2,), returns (n1, n2)) of one trial; NaN where a cell is missing."""
-        rows = self.rows(trial, "grid")
-        v1 = np.array(sorted({r.value_1 for r in rows}))
-        v2 = np.array(sorted({r.value_2 for r in rows}))
-        out = np.full((len(v1), len(v2)), np.nan)
-        for r in rows:
-            out[np.searchsorted(v1, r.value_1), np.searchsorted(v2, r.value_2)] = r.return_mean
-        return v1, v2, out
+        if trial.id not in self._grids:
+            rows = self.rows(trial, "grid")
+            a = np.array([r.value_1 for r in rows], dtype=float)
+            b = np.array([r.value_2 for r in rows], dtype=float)
+            v1, v2 = np.unique(a), np.unique(b)
+            out = np.full((len(v1), len(v2)), np.nan)
+            out[np.searchsorted(v1, a), np.searchsorted(v2, b)] = [r.return_mean for r in rows]
+            self._grids[trial.id] = (v1, v2, out)
+        return self._grids[trial.id]
 
     def matrix(self, algorithm: str, environments: list[str], score) -> np.ndarray:
         """(n_seeds, n_tasks) of ``score(trial)`` over the done trials of each environment.
