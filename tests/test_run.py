@@ -148,3 +148,20 @@ def test_interrupt_then_resume_matches_uninterrupted(tmp_path):
     assert resumed.returncode == 0 and "1 trial(s) executed" in resumed.stdout
     query = "SELECT iteration, metric, value, env_steps FROM curves ORDER BY iteration, metric"
     assert rows(run, query) == rows(straight / "runs" / "s-default", query)
+
+
+def test_changed_evaluation_reevaluates_without_training(tmp_path):
+    from qarl_bench.driver import run_plan
+    from qarl_bench.resolve import resolve_file
+
+    s = suite(tmp_path, seeds=1)
+    run = tmp_path / "run"
+    assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
+    log = next((run / "groups").iterdir()) / "log.txt"
+    trained = log.read_text().count("iteration 3/3")
+    s.write_text(s.read_text().replace("episodes: 1,", "episodes: 3,"))
+    summary = run_plan(resolve_file(s), run, executor="inline", live=False)
+    assert summary.executed == 1 and summary.exit_code == 0
+    assert log.read_text().count("iteration 3/3") == trained  # no training iteration ran again
+    assert rows(run, "SELECT episodes FROM evaluations WHERE kind='nominal'") == [(3,)]
+    assert rows(run, "SELECT COUNT(DISTINCT iteration) FROM curves") == [(3,)]
