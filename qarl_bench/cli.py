@@ -105,8 +105,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     totals = plan.totals()
     groups = len({t.group_key for t in plan.trials})
     print(f"{len(plan.trials)} trials in {groups} configurations; estimated "
-          f"{_count(totals['env_steps'])} training env steps and {_count(totals['updates'])} "
-          f"gradient updates")
+          f"{_count(totals['env_steps'])} training env steps, {_count(totals['updates'])} "
+          f"gradient updates and {_count(totals['eval_env_steps'])} evaluation env steps")
     return 0
 
 

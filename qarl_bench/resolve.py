@@ -355,7 +355,8 @@ class Resolver:
                         precision=suite.precision, device=suite.device,
                         seed_batch=suite.seed_batch, evaluation=evaluation or {},
                         report=report or {},
-                        estimate=estimate(algo["component"], algo["params"], budget, env),
+                        estimate=estimate(algo["component"], algo["params"], budget, env,
+                                          self.eval_steps(env, evaluation, budget, algo)),
                     ))
         if self.problems:
             raise SuiteError(self.problems)
@@ -364,6 +365,23 @@ class Resolver:
         resolved = suite.model_dump(mode="json", exclude={"profiles"})
         return Plan(suite=suite.name, profile=self.profile, file=doc.file,
                     file_hash=_file_hash(doc.file), resolved=resolved, trials=tuple(trials))
+
+    def eval_steps(self, env: EnvironmentDecl, evaluation: dict | None, budget: dict,
+                   algo: dict) -> int:
+        """Evaluation env steps of one trial; an impossible grid is a located problem, once."""
+        from qarl_bench import evaluation as ev
+
+        try:
+            cfg = ev.EvaluationConfig.model_validate(evaluation or {})
+            ev.grid_parameters(env, cfg)
+        except Exception as exc:  # noqa: BLE001 - reported at the evaluation block
+            key = ("evaluation", "grid") if "grid" in (evaluation or {}) else ("evaluation",)
+            message = f"environment {env.id!r}: {exc}"
+            if all(p.message != message for p in self.problems):
+                self.fail(key, message)
+            return 0
+        horizon = env.horizon or budget["horizon"]
+        return ev.env_steps(env, cfg, horizon, algo["component"].capabilities.needs_adversary)
 
     def _lenient(self, data: dict) -> None:
         """After a broken top level, still check the entries, so every problem shows at once."""
@@ -401,7 +419,8 @@ class Resolver:
         return not any(hit(f) for f in suite.exclude)
 
 
-def estimate(component: Any, params: dict, budget: dict, env: EnvironmentDecl) -> dict[str, int]:
+def estimate(component: Any, params: dict, budget: dict, env: EnvironmentDecl,
+             eval_env_steps: int = 0) -> dict[str, int]:
     caps = component.capabilities
     horizon = env.horizon or budget["horizon"]
     steps = budget["iterations"] * caps.phases_per_iteration * budget["episodes_per_phase"] * horizon
@@ -411,7 +430,7 @@ def estimate(component: Any, params: dict, budget: dict, env: EnvironmentDecl) -
             rate = component.update_rate(component.params.model_validate(params))
         except Exception:
             rate = caps.updates_per_env_step
-    return {"env_steps": int(steps), "updates": int(steps * rate)}
+    return {"env_steps": int(steps), "updates": int(steps * rate), "eval_env_steps": eval_env_steps}
 
 
 def _file_hash(file: str) -> str:
