@@ -47,3 +47,37 @@ class PointMass(TwoPlayerEnv):
 
     def restore(self) -> None:
         self.dt = self.nominal_dt
+
+
+def toy_context(
+    seeds=(0,), iterations: int = 3, episodes: int = 2, horizon: int = 20, curriculum=None,
+    **env_kw,
+):
+    """An AgentContext over PointMass environments (for tests of SAC-family agents)."""
+    from qarl_bench.api import AgentContext, Budget
+
+    def make():
+        return PointMass(horizon=horizon, **env_kw)
+
+    return AgentContext(spec=make().spec, make_env=make, seeds=list(seeds),
+                        budget=Budget(iterations, episodes, horizon), curriculum=curriculum)
+
+
+def same_state(a, b, path: str = "") -> list[str]:
+    """Where two (nested) state dicts differ: tensors bit for bit, everything else by ==."""
+    import torch
+
+    if isinstance(a, dict):
+        if set(a) != set(b):
+            return [f"{path}: keys {sorted(set(a) ^ set(b))}"]
+        return [d for key in a for d in same_state(a[key], b[key], f"{path}/{key}")]
+    if isinstance(a, list | tuple):
+        if len(a) != len(b):
+            return [f"{path}: lengths {len(a)} != {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b, strict=True))
+                for d in same_state(x, y, f"{path}[{i}]")]
+    if isinstance(a, torch.Tensor):
+        return [] if a.shape == b.shape and torch.equal(a, b) else [path]
+    if isinstance(a, np.ndarray):
+        return [] if np.array_equal(a, b) else [path]
+    return [] if a == b else [path]

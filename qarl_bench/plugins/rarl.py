@@ -1,0 +1,43 @@
+"""``rarl``: robust adversarial RL (Pinto et al., 2017) with SAC players. Each iteration an
+adversary phase (only the adversary learns, reward -r) then a protagonist phase, each against the
+other frozen."""
+
+from __future__ import annotations
+
+from pydantic import Field, PositiveFloat
+
+from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.hookspecs import hookimpl
+from qarl_bench.sac.agent import EpisodePlan, TwoPhaseAgent
+from qarl_bench.sac.learner import SACParams
+
+
+class RARLParams(SACParams):
+    """Soft actor-critic settings of both players, plus the adversary's training force."""
+
+    train_force_scale: PositiveFloat = Field(
+        1.0, le=1.0, description="share of the force bound the adversary may use in training "
+        "(evaluation always uses the whole bound; the original RARL trained at 0.25)"
+    )
+
+
+class RARLAgent(TwoPhaseAgent):
+    def __init__(self, params: RARLParams, ctx: AgentContext):
+        super().__init__(params, ctx, with_adversary=True)
+
+    def plan(self, iteration: int) -> EpisodePlan:
+        return EpisodePlan(adversary_scale=self.params.train_force_scale)
+
+
+@hookimpl
+def register_algorithms(registry):
+    registry.add_algorithm(AlgorithmComponent(
+        name="rarl",
+        description="RARL with SAC players: alternating adversary and protagonist phases",
+        params=RARLParams,
+        build=RARLAgent,
+        capabilities=Capabilities(needs_adversary=True, seed_batching=True,
+                                  phases_per_iteration=2,
+                                  updates_per_env_step=RARLParams().update_rate()),
+        update_rate=lambda params: params.update_rate(),
+    ))
