@@ -324,8 +324,12 @@ class ReporterComponent:
 
     name: str
     description: str
-    write: Callable[..., list[str]]
+    write: Callable[..., list[str]] | None = None
     default: bool = True
+    live: Callable[[Any], Any] | None = None
+    """``live(run_dir) -> sink`` for reporters that follow a run as it goes (``run --live NAME``):
+    the driver calls ``sink.curve(trial, iteration, counters, metrics)`` for every learning-curve
+    point it stores, and ``sink.close()`` at the end."""
 
 
 @dataclass(frozen=True)

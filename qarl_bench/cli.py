@@ -46,6 +46,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--seed-batch", type=_positive, default=None,
                    help="seeds trained together per process (default: the suite's seed_batch)")
     r.add_argument("--plain", action="store_true", help="plain progress lines even on a terminal")
+    r.add_argument("--live", action="append", default=[], metavar="REPORTER",
+                   help="follow the run with a live reporter, e.g. tensorboard (repeatable)")
     rep = sub.add_parser("report", help="aggregate run folders into a report")
     rep.add_argument("runs", nargs="+", metavar="RUN_DIR")
     rep.add_argument("--out", default=None, help="report folder (default reports/<name>)")
@@ -118,7 +120,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
-                       live=False if args.plain else None)
+                       live=False if args.plain else None, live_reporters=tuple(args.live))
     state = "interrupted" if summary.interrupted else "finished"
     print(f"{out}: {state}; {summary.executed} trial(s) executed, {summary.done} done, "
           f"{summary.failed} failed, {summary.skipped} already complete")

@@ -73,7 +73,7 @@ def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
 
 def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str = "local",
              rerun_failed: bool = False, seed_batch: int | None = None,
-             live: bool | None = None) -> RunSummary:
+             live: bool | None = None, live_reporters: tuple[str, ...] = ()) -> RunSummary:
     run_dir = Path(run_dir)
     registry = default_registry()
     executor_component = registry.find("executor", executor)
@@ -83,16 +83,29 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
         known = registry.names("executor")
         raise UserError(f"unknown executor {executor!r}{did_you_mean(executor, known)}; "
                         f"known: {', '.join(known)}")
+    sinks = []
+    for name in live_reporters:
+        component = registry.find("reporter", name)
+        if component is None or component.live is None:
+            from qarl_bench.errors import UserError, did_you_mean
+
+            known = [n for n in registry.names("reporter") if registry.get("reporter", n).live]
+            raise UserError(f"no live reporter {name!r}{did_you_mean(name, known)}; "
+                            f"known: {', '.join(known) or 'none'}")
+        sinks.append(component.live(run_dir))
     with RunLock(run_dir):
         store = Store(run_dir / "results.sqlite")
         try:
             return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
-                               rerun_failed, seed_batch, live)
+                               rerun_failed, seed_batch, live, sinks)
         finally:
             store.close()
+            for sink in sinks:
+                sink.close()
 
 
-def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, seed_batch, live):
+def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, seed_batch, live,
+                sinks=()):
     write_manifest(run_dir, plan, store)
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
@@ -143,11 +156,15 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
         progress.add_group(job.id, f"{first.env_id} {first.algorithm_label} s{seeds}",
                            first.budget["iterations"])
 
+    by_id = {t.id: t for t in plan.trials}
+
     def on_event(event: tuple) -> None:
         kind = event[0]
         if kind == "curve":
             _, tid, iteration, counters, metrics = event
             store.add_curve(tid, iteration, counters, metrics)
+            for sink in sinks:
+                sink.curve(by_id[tid], iteration, counters, metrics)
         elif kind == "truncate":
             store.truncate_curve(event[1], event[2])
         elif kind == "eval":

@@ -42,6 +42,7 @@ BUILTINS = (
     "qarl_bench.plugins.curricula",
     "qarl_bench.plugins.metrics",
     "qarl_bench.plugins.reporters",
+    "qarl_bench.plugins.tensorboard",
     "qarl_bench.plugins.executors",
 )
 ENTRY_POINT_GROUP = "qarl_bench"

@@ -56,6 +56,8 @@ def write_report(
         if name not in reporters:
             raise UserError(f"report format {name!r} is not a registered reporter"
                             f"{did_you_mean(name, reporters)} (known: {', '.join(reporters)})")
+        if registry.get("reporter", name).write is None:
+            raise UserError(f"reporter {name!r} follows runs live: use `qarl-bench run --live {name}`")
     metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
     if cfg.metric not in metrics:
         raise UserError(f"report metric {cfg.metric!r} is not a registered metric"
