@@ -1,1 +1,79 @@
-"""Built-in plugin module (to be filled)."""
+"""``mixedne-ld``: MixedNE-LD (Kamalaruban et al., NeurIPS 2020), robust RL by Langevin dynamics in the
+noisy-action robust MDP. The executed action is (1 - delta) * protagonist(s) + delta * adversary(s),
+with an adversary in the protagonist's own action space (not the environment's force adversary); one
+critic on the mixed action; both actors by preconditioned SGLD. One phase per iteration, in which both
+players learn; evaluation plays the protagonist alone (delta = 0). The learner and its choices (e.g.
+deterministic actors) are described in ``qarl_bench.sac.mixedne``."""
+
+from __future__ import annotations
+
+from pydantic import Field, NonNegativeFloat, PositiveFloat
+
+from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.hookspecs import hookimpl
+from qarl_bench.sac.agent import SACFamilyAgent, SACPolicy
+from qarl_bench.sac.learner import SACParams
+from qarl_bench.sac.mixedne import MixedNELearner
+
+
+class MixedNEParams(SACParams):
+    """The SAC settings (critic, buffer, update schedule, networks), plus the game and the SGLD actors.
+
+    The SAC fields actor_lr, temperature_lr, initial_temperature and target_entropy do not apply.
+    """
+
+    delta: float = Field(0.1, ge=0, le=1, description="share of the adversary in the executed action")
+    exploration: NonNegativeFloat = Field(
+        0.1, description="std of the Gaussian noise on the executed action in training (and of a "
+        "stochastic evaluation)"
+    )
+    sgld_lr: PositiveFloat = Field(3e-4, description="initial SGLD learning rate of both actors")
+    sgld_lr_decay: float = Field(
+        1e-5, ge=0, lt=1, description="the learning rate shrinks by (1 - this) each step"
+    )
+    sgld_noise: NonNegativeFloat = Field(1e-3, description="initial thermal noise of SGLD")
+    sgld_noise_decay: float = Field(
+        5e-5, ge=0, lt=1, description="the thermal noise shrinks by (1 - this) each step"
+    )
+    rms_decay: float = Field(
+        0.999, ge=0, lt=1, description="decay of the RMSProp preconditioner's mean square"
+    )
+    rms_eps: PositiveFloat = Field(1e-8, description="the RMSProp preconditioner's epsilon")
+
+
+class MixedNEAgent(SACFamilyAgent):
+    def __init__(self, params: MixedNEParams, ctx: AgentContext):
+        super().__init__(params, ctx, with_adversary=False)
+        # The pair acts as the protagonist player of the rollouts; the host evaluates the core.
+        self.core = self.protagonist_player
+        self.protagonist_player = MixedNELearner(
+            self.core, self.seeds, delta=params.delta, exploration=params.exploration,
+            lr=params.sgld_lr, noise=params.sgld_noise, lr_decay=params.sgld_lr_decay,
+            noise_decay=params.sgld_noise_decay, rms_decay=params.rms_decay,
+            rms_eps=params.rms_eps,
+        )
+
+    def train_iteration(self, iteration: int) -> list[dict[str, float]]:
+        result = self.phase("protagonist", adversary=False)
+        self.iterations_done += 1
+        return [
+            {"train/return": result.mean_return(s), **logs}
+            for s, logs in enumerate(self.player_logs())
+        ]
+
+    def protagonist(self) -> SACPolicy:
+        # delta = 0: the protagonist's actor alone
+        return SACPolicy(self.core, self.evaluation_rngs["protagonist"], self.protagonist_extra)
+
+
+@hookimpl
+def register_algorithms(registry):
+    registry.add_algorithm(AlgorithmComponent(
+        name="mixedne-ld",
+        description="MixedNE-LD: noisy-action robust MDP, protagonist and action adversary by SGLD",
+        params=MixedNEParams,
+        build=MixedNEAgent,
+        capabilities=Capabilities(needs_adversary=False, seed_batching=True, phases_per_iteration=1,
+                                  updates_per_env_step=MixedNEParams().update_rate()),
+        update_rate=lambda params: params.update_rate(),
+    ))
