@@ -17,7 +17,7 @@ from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_
 from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac.agent import SACFamilyAgent
-from qarl_bench.sac.attack import attack, squashed_gaussian_density
+from qarl_bench.sac.attack import attack, density_gradient, gradient_of
 from qarl_bench.sac.learner import SACParams
 
 
@@ -65,26 +65,25 @@ class CATAgent(SACFamilyAgent):
         self.radius = 0.0
         self._moved = torch.zeros(self.k, device=self.device)
 
-    def objective(self, obs: torch.Tensor):
-        """The function of actions (K, A) the attack descends, at observations (K, O)."""
+    def gradient(self, obs: torch.Tensor):
+        """The gradient, in the actions (K, A), of what the attack descends at observations (K, O)."""
         player = self.protagonist_player
         x = obs.unsqueeze(1)
         if self.params.objective == "density":
             with torch.no_grad(), player.autocast():
                 mean, log_std = player.actor(x)
-            mean, log_std = mean.squeeze(1).float(), log_std.squeeze(1).float()
-            return lambda a: squashed_gaussian_density(a, mean, log_std).sum(dim=-1)
+            return density_gradient(mean.squeeze(1), log_std.squeeze(1))
 
         def value(a: torch.Tensor) -> torch.Tensor:
             with player.autocast():
                 return player.critic(x, a.unsqueeze(1)).min(dim=1).values.squeeze(1).float()
 
-        return value
+        return gradient_of(value)
 
     def attacked(self, obs, protagonist_action, adversary_action, slot):
         """The ActionTransform of the training rollouts: the protagonist's action, attacked."""
         p = self.params
-        executed = attack(protagonist_action, self.objective(obs), self.radius, norm=p.norm,
+        executed = attack(protagonist_action, self.gradient(obs), self.radius, norm=p.norm,
                           lr=p.attack_lr, steps=p.attack_steps, tolerance=p.attack_tolerance)
         self._moved += (executed - protagonist_action).norm(dim=-1)
         return executed, adversary_action

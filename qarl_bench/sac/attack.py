@@ -8,12 +8,14 @@ projected gradient steps::
 for at most ``steps`` steps, stopping for each environment once no element of its action moved by
 more than ``tolerance``. ``project`` is the Euclidean projection onto the L2 or L1 ball of the radius;
 clipping to the action box afterwards only shrinks each element's move, so the perturbation stays
-inside the ball. The objectives:
+inside the ball. The attack is given the objective's gradient; the objectives CAT uses:
 
-- ``density``: the sum over action dimensions of the protagonist's per-dimension policy density at
-  a (its squashed Gaussian): the attack pushes toward actions the policy considers unlikely. The
-  paper's attack; the released code differentiated the per-dimension densities the same way.
-- ``value``: the protagonist's own critic, min of the twin Q(s, a): the action it values least.
+- the sum over action dimensions of the protagonist's per-dimension policy density at a (its
+  squashed Gaussian; ``density_gradient``, in closed form): the attack pushes toward actions the
+  policy considers unlikely. The paper's attack; the released code differentiated the
+  per-dimension densities the same way.
+- the protagonist's own critic, min of the twin Q(s, a) (``gradient_of``, by autograd): the action
+  it values least.
 
 Shapes: actions (..., A) with any leading batch dimensions, e.g. (K, A) for K seeds with one
 environment each, or (K, B, A); the radius is a number or broadcasts against (...,).
@@ -66,6 +68,10 @@ PROJECTIONS: dict[str, Callable[[torch.Tensor, torch.Tensor | float], torch.Tens
 }
 
 
+Gradient = Callable[[torch.Tensor], torch.Tensor]
+"""Actions (..., A) -> the gradient (..., A) of the objective to descend, at those actions."""
+
+
 def squashed_gaussian_density(
     action: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
 ) -> torch.Tensor:
@@ -76,9 +82,37 @@ def squashed_gaussian_density(
     return (log_normal - torch.log1p(-a.pow(2))).exp()
 
 
+def density_gradient(mean: torch.Tensor, log_std: torch.Tensor) -> Gradient:
+    """The gradient of the summed per-dimension densities, in closed form (no autograd per step).
+
+    With u = atanh(a): p(a) = N(u; mean, std) / (1 - a^2), so
+    dp/da = p(a) * (2a - (u - mean) / std^2) / (1 - a^2).
+    """
+    mean, variance = mean.double(), (2 * log_std.double()).exp()
+
+    def gradient(action: torch.Tensor) -> torch.Tensor:
+        a = action.clamp(-_EDGE, _EDGE)
+        density = squashed_gaussian_density(a, mean, 0.5 * variance.log())
+        return density * (2 * a - (torch.atanh(a) - mean) / variance) / (1 - a.pow(2))
+
+    return gradient
+
+
+def gradient_of(objective: Callable[[torch.Tensor], torch.Tensor]) -> Gradient:
+    """The gradient, by autograd, of an objective mapping actions (..., A) to values (...,)."""
+
+    def gradient(action: torch.Tensor) -> torch.Tensor:
+        a = action.detach().float().requires_grad_(True)
+        with torch.enable_grad():
+            (grad,) = torch.autograd.grad(objective(a).sum(), a)
+        return grad.to(action.dtype)
+
+    return gradient
+
+
 def attack(
     action: torch.Tensor,
-    objective: Callable[[torch.Tensor], torch.Tensor],
+    gradient: Gradient,
     radius: torch.Tensor | float,
     *,
     norm: Norm = "l2",
@@ -86,10 +120,7 @@ def attack(
     steps: int = 25,
     tolerance: float = 1e-3,
 ) -> torch.Tensor:
-    """The attacked actions (..., A) for protagonist actions (..., A) in [-1, 1].
-
-    ``objective(a)`` maps actions (..., A) to values (...,) to be descended (differentiable in a).
-    """
+    """The attacked actions (..., A) for protagonist actions (..., A) in [-1, 1]."""
     project = PROJECTIONS[norm]
     # In double precision: a sharp policy's steps are far longer than the ball, and projecting
     # them in single precision would lose the ball's edge.
@@ -98,11 +129,8 @@ def attack(
     current = start.clone()
     active = torch.ones(start.shape[:-1], dtype=torch.bool, device=start.device)
     for _ in range(steps):
-        a = current.clone().requires_grad_(True)
-        with torch.enable_grad():
-            (grad,) = torch.autograd.grad(objective(a.to(action.dtype)).sum(), a)
         # A sharp policy has huge density gradients; any step this long reaches the ball's edge anyway.
-        grad = torch.nan_to_num(grad, nan=0.0).clamp(-_MAX_GRAD, _MAX_GRAD)
+        grad = torch.nan_to_num(gradient(current), nan=0.0).clamp(-_MAX_GRAD, _MAX_GRAD)
         moved = start + project(current - lr * grad - start, radius)
         moved = moved.clamp(-1.0, 1.0)
         still = (moved - current).abs().amax(dim=-1) > tolerance
@@ -110,4 +138,4 @@ def attack(
         active = active & still
         if not bool(active.any()):
             break
-    return current.detach().to(action.dtype)
+    return current.to(action.dtype)

@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 import torch
 
-from qarl_bench.sac.attack import attack, project_l1, project_l2, squashed_gaussian_density
+from qarl_bench.sac.attack import (
+    attack,
+    density_gradient,
+    gradient_of,
+    project_l1,
+    project_l2,
+    squashed_gaussian_density,
+)
 
 NORMS = {"l2": 2, "l1": 1}
 
@@ -55,6 +62,16 @@ def density_objective(mean, log_std):
     return lambda a: squashed_gaussian_density(a, mean, log_std).sum(-1)
 
 
+def test_the_closed_form_density_gradient_is_the_autograd_one():
+    g = torch.Generator().manual_seed(5)
+    mean = torch.randn(3, 16, 2, generator=g, dtype=torch.float64)
+    log_std = torch.rand(3, 16, 2, generator=g, dtype=torch.float64) * 3 - 2
+    a = torch.rand(3, 16, 2, generator=g, dtype=torch.float64) * 1.98 - 0.99
+    by_autograd = gradient_of(density_objective(mean, log_std))(a)
+    torch.testing.assert_close(density_gradient(mean, log_std)(a), by_autograd.double(),
+                               rtol=1e-4, atol=1e-6)
+
+
 @pytest.mark.parametrize("norm", ["l2", "l1"])
 @pytest.mark.parametrize("trial", range(4))
 def test_the_attacked_action_never_leaves_its_ball_or_the_action_box(norm, trial):
@@ -65,7 +82,7 @@ def test_the_attacked_action_never_leaves_its_ball_or_the_action_box(norm, trial
     log_std = torch.rand(k, b, dim, generator=g) * 4 - 3
     radius = torch.rand(k, b, generator=g) * 2
     radius[0, :8] = 0.0
-    out = attack(action, density_objective(mean, log_std), radius, norm=norm)
+    out = attack(action, density_gradient(mean, log_std), radius, norm=norm)
     moved = (out - action).norm(p=NORMS[norm], dim=-1)
     assert (moved <= radius + 1e-5).all()
     assert out.abs().max() <= 1.0
@@ -79,7 +96,7 @@ def test_the_attack_lowers_the_policy_density():
     log_std = torch.full((2, 256, 2), -1.5)
     action = torch.tanh(mean + log_std.exp() * torch.randn(2, 256, 2, generator=g))
     objective = density_objective(mean, log_std)
-    out = attack(action, objective, 0.5)
+    out = attack(action, density_gradient(mean, log_std), 0.5)
     before, after = objective(action), objective(out)
     assert (after <= before + 1e-6).float().mean() > 0.95
     assert after.mean() < 0.5 * before.mean()
@@ -89,7 +106,7 @@ def test_it_stops_once_the_actions_stop_moving():
     g = torch.Generator().manual_seed(8)
     mean, log_std = torch.randn(4, 3, generator=g), torch.full((4, 3), -1.0)
     action = torch.rand(4, 3, generator=g) * 2 - 1
-    objective = density_objective(mean, log_std)
-    one_step = attack(action, objective, 0.3, steps=1)
-    assert torch.equal(attack(action, objective, 0.3, tolerance=10.0), one_step)
-    assert not torch.equal(attack(action, objective, 0.3, lr=0.01), one_step)
+    gradient = density_gradient(mean, log_std)
+    one_step = attack(action, gradient, 0.3, steps=1)
+    assert torch.equal(attack(action, gradient, 0.3, tolerance=10.0), one_step)
+    assert not torch.equal(attack(action, gradient, 0.3, lr=0.01), one_step)
