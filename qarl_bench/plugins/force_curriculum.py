@@ -120,6 +120,7 @@ class ForceCurriculumAgent(TwoPhaseAgent):
         self.latents = np.zeros((self.k, ctx.budget.episodes_per_phase))
         self.budget = np.ones_like(self.latents)
         self._budget_t = torch.ones(self.k, self.latents.shape[1], 1, device=self.device)
+        self._seed_index = torch.arange(self.k, device=self.device)
         self._pairs: list[list[tuple[np.ndarray, np.ndarray]]] = []
 
     # --- an iteration ------------------------------------------------------------------------------
@@ -136,7 +137,7 @@ class ForceCurriculumAgent(TwoPhaseAgent):
 
     def clip_force(self, obs, protagonist_action, adversary_action, slot):
         """The ActionTransform of training: the adversary's action clipped to +-F of its episode."""
-        limit = self._budget_t[torch.arange(self.k), torch.as_tensor(slot, device=self.device)]
+        limit = self._budget_t[self._seed_index, torch.as_tensor(slot, device=self.device)]
         return protagonist_action, torch.maximum(torch.minimum(adversary_action, limit), -limit)
 
     def phase(self, learner: str, **kwargs) -> PhaseResult:

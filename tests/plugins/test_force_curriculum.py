@@ -168,3 +168,14 @@ def test_an_environment_without_adversary_is_refused_at_validate(tmp_path):
     message = str(caught.value)
     assert f"{suite}:6:5: algorithm 'force-curriculum' needs an adversary" in message
     assert len(caught.value.problems) == 1  # cat needs none
+
+
+def test_it_takes_the_self_paced_teacher_by_default_and_the_linear_schedule_by_name(tmp_path):
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(
+        "name: force\nseeds: 1\nenvironments: [cartpole-swingup]\n"
+        "algorithms:\n  - force-curriculum\n  - {name: force-curriculum, curriculum: linear}\n"
+    )
+    trials = resolve_file(suite).trials
+    assert [(t.algorithm_label, t.curriculum) for t in trials] == [
+        ("force-curriculum", "self-paced-gamma"), ("force-curriculum[linear]", "linear")]
