@@ -7,9 +7,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from rich.console import Console
+from rich import box
+from rich.console import Console, Group
 from rich.live import Live
 from rich.table import Table
+from rich.text import Text
 
 
 @dataclass
@@ -38,14 +40,14 @@ class Progress:
 
     def __enter__(self) -> Progress:
         if self.live_mode:
-            self.live = Live(self._table(), console=self.console, refresh_per_second=2,
-                             transient=False)
+            self.live = Live(console=self.console, refresh_per_second=2, transient=False,
+                             get_renderable=self._table)
             self.live.__enter__()
         return self
 
     def __exit__(self, *exc: Any) -> None:
         if self.live is not None:
-            self.live.update(self._table())
+            self.live.refresh()
             self.live.__exit__(*exc)
 
     def add_group(self, gid: str, label: str, iterations: int) -> None:
@@ -85,21 +87,25 @@ class Progress:
         seconds = per_unit * max(0.0, remaining - fraction_running)
         return time.strftime("%H:%M:%S", time.gmtime(seconds))
 
-    def _table(self) -> Table:
-        table = Table(title=f"trials: {self.done}/{self.total} done, {len(self.groups)} groups "
-                            f"running or queued, {self.failed} failed, ETA {self.eta()}")
-        for col in ("group", "phase", "iteration", "env steps/s"):
-            table.add_column(col)
-        for view in list(self.groups.values())[:20]:
-            if view.phase == "queued":
-                continue
+    def _table(self) -> Group:
+        running = [v for v in self.groups.values() if v.phase != "queued"]
+        queued = len(self.groups) - len(running)
+        elapsed = time.strftime("%H:%M:%S", time.gmtime(time.monotonic() - self.start))
+        summary = Text(f"trials {self.done}/{self.total} done, {self.failed} failed; "
+                       f"{len(running)} groups running, {queued} queued; "
+                       f"elapsed {elapsed}, ETA {self.eta()}", style="bold")
+        table = Table(box=box.SIMPLE_HEAD, pad_edge=False)
+        for col, justify in (("group", "left"), ("phase", "left"), ("iteration", "right"),
+                             ("env steps/s", "right")):
+            table.add_column(col, justify=justify)
+        for view in running[:20]:
             rate = f"{view.rate:,.0f}" if view.rate else "-"
             table.add_row(view.label, view.phase, f"{view.iteration}/{view.iterations}", rate)
-        return table
+        return Group(summary, table) if running else Group(summary)
 
     def _refresh(self, gid: str | None) -> None:
         if self.live is not None:
-            self.live.update(self._table())
+            self.live.refresh()
         elif gid is not None:
             view = self.groups[gid]
             rate = f", {view.rate:,.0f} env steps/s" if view.rate else ""

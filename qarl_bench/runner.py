@@ -131,6 +131,7 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
     log.setLevel(logging.INFO)
     log.propagate = False
     logging.getLogger("absl").setLevel(logging.ERROR)
+    emit(("progress", job.id, {"phase": "starting"}))
     try:
         import torch
 
