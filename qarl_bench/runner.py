@@ -202,7 +202,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     if evaluation is not None and cfg is not None:
         emit(("progress", job.id, {"phase": "evaluate"}))
         skip = frozenset.intersection(*[frozenset(job.done_points.get(t.id, set())) for t in trials])
-        trainer = _best_response_trainer()
+        trainer = _best_response_trainer(trials, cfg)
         for index, row in evaluation.evaluate(agent, make_env, first.environment, cfg, k, skip=skip,
                                               train_best_response=trainer):
             emit(("eval", trials[index].id, row))
@@ -210,9 +210,8 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     return GroupResult(True, None, [{**c, "wall_s": train_wall} for c in counters])
 
 
-def _best_response_trainer():
-    try:
-        from qarl_bench.sac import best_response
-    except ImportError:
-        return None
-    return getattr(best_response, "train_best_response", None)
+def _best_response_trainer(trials: list[Trial], cfg):
+    from qarl_bench.sac.best_response import train_best_response
+
+    return partial(train_best_response, seeds=[t.seed for t in trials],
+                   deterministic=cfg.deterministic, device=trials[0].device)

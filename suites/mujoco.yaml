@@ -91,4 +91,4 @@ profiles:
       - {name: sac, params: {hidden: [32, 32], batch_size: 16, learning_starts: 20, actor_starts: 20}}
       - {name: qarl, label: qarl, curriculum: qarl-default,
          params: {hidden: [32, 32], batch_size: 16, learning_starts: 20, actor_starts: 20}}
-    evaluation: {episodes: 1, curve_episodes: 1}
+    evaluation: {episodes: 1, curve_episodes: 1, best_response: {steps: 60}}

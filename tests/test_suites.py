@@ -36,6 +36,6 @@ def test_smoke_profile_runs(tmp_path):
     assert summary.exit_code == 0 and summary.done == len(plan.trials)
     db = sqlite3.connect(tmp_path / "run" / "results.sqlite")
     kinds = {k for (k,) in db.execute("SELECT DISTINCT kind FROM evaluations")}
-    assert {"nominal", "adversary", "sweep", "grid"} <= kinds
+    assert {"nominal", "adversary", "sweep", "grid", "best_response"} <= kinds
     again = run_plan(plan, tmp_path / "run", jobs=1, executor="inline", live=False)
     assert again.executed == 0
