@@ -60,25 +60,27 @@ report: {reference: sac}
 profiles:
   paper: {}
 
-  # Every figure of the report in about 15 minutes on 2 cores: one task, 3 seeds, short training.
-  # Far too short to rank the algorithms: it shows the machinery, not the paper's result.
+  # Every figure of the report in about 15 minutes on 2 cores: one task, 3 seeds, short training
+  # with 2 x 256 networks that learn from 1000 transitions on. Far too short to rank the
+  # algorithms: it shows the machinery and the figures, not the paper's result.
   quick:
     seeds: 3
-    budget: {iterations: 10, episodes_per_phase: 2, horizon: 500, checkpoint_every: 2}
+    budget: {iterations: 8, episodes_per_phase: 2, horizon: 500, checkpoint_every: 2}
     environments:
       - preset: cartpole-swingup
         robustness: {pole_mass: {points: 5}, cart_mass: {points: 5}}
     curricula:
       qarl-default: {name: self-paced-gamma, xi: 5}
     algorithms:
-      - {name: sac, params: {learning_starts: 1000, actor_starts: 1000}}
-      - {name: rarl, params: {learning_starts: 1000, actor_starts: 1000}}
+      - {name: sac, params: {hidden: [256, 256], learning_starts: 1000, actor_starts: 1000}}
+      - {name: rarl, params: {hidden: [256, 256], learning_starts: 1000, actor_starts: 1000}}
       - {name: qarl, label: qarl, curriculum: qarl-default,
-         params: {learning_starts: 1000, actor_starts: 1000}}
-      - {name: force-curriculum, params: {learning_starts: 1000, actor_starts: 1000}}
-      - {name: mixedne-ld, params: {learning_starts: 1000}}
-      - {name: cat, params: {learning_starts: 1000, actor_starts: 1000}}
-    evaluation: {episodes: 5, best_response: {steps: 6000}}
+         params: {hidden: [256, 256], learning_starts: 1000, actor_starts: 1000}}
+      - {name: force-curriculum,
+         params: {hidden: [256, 256], learning_starts: 1000, actor_starts: 1000}}
+      - {name: mixedne-ld, params: {hidden: [256, 256], learning_starts: 1000}}
+      - {name: cat, params: {hidden: [256, 256], learning_starts: 1000, actor_starts: 1000}}
+    evaluation: {episodes: 3, best_response: {steps: 3000}}
 
   # Seconds: tiny networks and budgets; for tests and for checking an installation.
   smoke:
