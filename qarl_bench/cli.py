@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import shutil
 import sys
 import tempfile
 import traceback
@@ -139,7 +140,12 @@ def cmd_report(args: argparse.Namespace) -> int:
             raise UserError(f"{run}: not a run folder (no results.sqlite)")
     out = Path(args.out) if args.out else Path("reports") / runs[0].name
     written = write_report(runs, out)
-    print(f"report written to {out} ({len(written)} files)")
+    for run in runs:  # what produced the numbers travels with them
+        manifest = run / "manifest.json"
+        if manifest.exists():
+            name = "manifest.json" if len(runs) == 1 else f"manifest-{run.name}.json"
+            shutil.copyfile(manifest, out / name)
+    print(f"report written to {out} ({len(written)} files); open {out / 'index.html'}")
     return 0
 
 
