@@ -110,6 +110,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
     store.set_meta("report", plan.trials[0].report)
+    store.set_meta("plan_trials", [t.id for t in plan.trials])
     store.add_trials(plan.trials)
     store.reset_interrupted()
     stored = {r["id"]: r for r in store.rows("trials")}

@@ -165,3 +165,25 @@ def test_changed_evaluation_reevaluates_without_training(tmp_path):
     assert log.read_text().count("iteration 3/3") == trained  # no training iteration ran again
     assert rows(run, "SELECT episodes FROM evaluations WHERE kind='nominal'") == [(3,)]
     assert rows(run, "SELECT COUNT(DISTINCT iteration) FROM curves") == [(3,)]
+
+
+def test_changed_suite_keeps_old_trials_but_reports_the_current_plan(tmp_path):
+    import csv
+
+    from qarl_bench.driver import run_plan
+    from qarl_bench.report import write_report
+    from qarl_bench.resolve import resolve_file
+
+    s = suite(tmp_path, seeds=1, iterations=1)
+    run = tmp_path / "run"
+    old = resolve_file(s).trials[0].id
+    assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
+    s.write_text(s.read_text().replace("horizon: 40", "horizon: 30"))
+    new = resolve_file(s).trials[0].id
+    assert new != old
+    assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
+    assert sorted(rows(run, "SELECT id, status FROM trials")) == sorted([(old, "done"), (new, "done")])
+    write_report([run], tmp_path / "report")
+    with open(tmp_path / "report" / "results.csv") as f:
+        reported = {row["trial_id"] for row in csv.DictReader(f)}
+    assert reported == {new}

@@ -209,6 +209,10 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
         except sqlite3.DatabaseError as exc:
             raise UserError(f"{path}: not a readable run store ({exc})") from exc
         runs.append((name, meta))
+        current = meta.get("plan_trials")
+        if isinstance(current, list):  # trials of an earlier version of the suite stay stored, unreported
+            keep = set(current)
+            t_rows = [r for r in t_rows if r["id"] in keep]
         fresh = set()
         for r in t_rows:
             rec = TrialRecord(
