@@ -26,7 +26,6 @@ import numpy as np
 import torch
 
 from qarl_bench.api import TwoPlayerEnv
-from qarl_bench.sac.buffer import make_rows
 from qarl_bench.sac.learner import SAC
 
 ActionTransform = Callable[
@@ -53,12 +52,6 @@ class PhaseResult:
     def pairs(self, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """(values, discounted returns) of a seed's finished episodes, for its curriculum."""
         return np.asarray(self.values[seed]), np.asarray(self.discounted[seed])
-
-
-def _augment(obs: np.ndarray, values: np.ndarray | None) -> np.ndarray:
-    if values is None:
-        return obs.astype(np.float32)
-    return np.concatenate([obs, values[:, None]], axis=1, dtype=np.float32)
 
 
 def _per_episode(x: float | np.ndarray | None, k: int, n: int) -> np.ndarray | None:
@@ -108,16 +101,32 @@ def run_phase(
     noise_a = adversary.action_noise(steps) if adversary is not None else None
     uniform_warmup = learning.params.warmup_actions == "uniform"
     sign = 1.0 if learner == "protagonist" else -1.0
-    seeds = np.arange(k)
     result = PhaseResult([[] for _ in envs], [[] for _ in envs], [[] for _ in envs], steps)
 
+    # The hot loop: K environments in lockstep, one batched policy call per player and one host
+    # transfer of the actions per step, the transitions assembled in place in one row array.
+    # Per-episode quantities change only at resets, so they are looked up only then.
+    obs_dim, own_dim = spec.obs_dim, learning.act_dim
+    row_dim = 2 * expected_obs + own_dim + 3
+    rows = np.zeros((k, row_dim), dtype=np.float32)
+    x = np.zeros((k, expected_obs), dtype=np.float32)  # the players' observation (and value)
+    at_reward = expected_obs + own_dim
+    nx = rows[:, at_reward + 1 : at_reward + 1 + expected_obs]
+    powers = gamma ** np.arange(steps + 1)  # gamma**t for the discounted returns
+    slot = np.zeros(k, dtype=np.int64)
+    value = None if values is None else values[:, 0].copy()
+    factor = scale[:, 0][:, None].copy()  # adversary_scale of each seed's episode
+    rows[:, -1] = temperatures[:, 0]
     obs = np.stack([env.reset(int(rng.integers(2**31))) for env, rng in zip(envs, episode_rngs,
                                                                             strict=True)])
-    slot = np.zeros(k, dtype=np.int64)
     ep_return, ep_discounted, ep_t = np.zeros(k), np.zeros(k), np.zeros(k, dtype=np.int64)
+    reward = np.empty(k)
+    ended = np.zeros(k, dtype=bool)
     for t in range(steps):
-        value = None if values is None else values[seeds, slot]
-        x = _augment(obs, value)
+        x[:, :obs_dim] = obs
+        if value is not None:
+            x[:, obs_dim] = value
+        rows[:, :expected_obs] = x
         x_t = torch.from_numpy(x).to(device)
         warm = uniform_warmup and learning.warming_up()
         a_p = protagonist.act(x_t, noise_p[:, t])
@@ -131,29 +140,30 @@ def run_phase(
         own = a_p if learning is protagonist else a_a
         e_p, e_a = (a_p, a_a) if transform is None else transform(x_t, a_p, a_a, slot)
         host = torch.cat([own, e_p] + ([] if e_a is None else [e_a]), dim=1).cpu().numpy()
-        own_np = host[:, : own.shape[1]]
-        e_p_np = host[:, own.shape[1] : own.shape[1] + e_p.shape[1]].astype(np.float64)
+        rows[:, expected_obs:at_reward] = host[:, :own_dim]
+        executed = host[:, own_dim:].astype(np.float64)
+        e_p_np = executed[:, : e_p.shape[1]]
         e_a_np = None
         if e_a is not None:
-            e_a_np = host[:, own.shape[1] + e_p.shape[1] :].astype(np.float64)
-            e_a_np *= scale[seeds, slot][:, None]
+            e_a_np = executed[:, e_p.shape[1] :]
+            e_a_np *= factor
 
         next_obs = np.empty_like(obs)
-        reward = np.empty(k)
-        terminated = np.zeros(k, dtype=bool)
-        ended = np.zeros(k, dtype=bool)
         for i, env in enumerate(envs):
             o, r, term, trunc = env.step(e_p_np[i], None if e_a_np is None else e_a_np[i])
-            next_obs[i], reward[i], terminated[i], ended[i] = o, r, term, term or trunc
-        learning.observe(torch.from_numpy(make_rows(
-            x, own_np, sign * reward, _augment(next_obs, value), terminated.astype(np.float32),
-            temperatures[seeds, slot],
-        )).to(device))
+            next_obs[i], reward[i], rows[i, -2], ended[i] = o, r, term, term or trunc
+        rows[:, at_reward] = sign * reward
+        nx[:, :obs_dim] = next_obs
+        if value is not None:
+            nx[:, obs_dim] = value
+        learning.observe(torch.from_numpy(rows.copy()).to(device))
 
         ep_return += reward
-        ep_discounted += gamma**ep_t * reward
+        ep_discounted += powers[ep_t] * reward
         ep_t += 1
         obs = next_obs
+        if not ended.any():
+            continue
         for i in np.flatnonzero(ended):
             v = float("nan") if value is None else float(value[i])
             result.values[i].append(v)
@@ -163,7 +173,11 @@ def run_phase(
                 on_episode(int(i), v, float(ep_return[i]), float(ep_discounted[i]))
             if t + 1 < steps:
                 obs[i] = envs[i].reset(int(episode_rngs[i].integers(2**31)))
-                slot[i] = min((t + 1) // horizon, episodes - 1)
+                slot[i] = n = min((t + 1) // horizon, episodes - 1)
+                if value is not None:
+                    value[i] = values[i, n]
+                factor[i] = scale[i, n]
+                rows[i, -1] = temperatures[i, n]
                 ep_return[i] = ep_discounted[i] = 0.0
                 ep_t[i] = 0
     return result

@@ -22,6 +22,7 @@ import torch
 from pydantic import Field, PositiveFloat, PositiveInt
 
 from qarl_bench.api import Params
+from qarl_bench.sac.allocator import keep_freed_memory
 from qarl_bench.sac.buffer import ReplayBuffer
 from qarl_bench.sac.nets import TanhGaussianActor, TwinCritic
 from qarl_bench.sac.seeding import load_torch_states, per_seed_randn, torch_states, torch_streams
@@ -90,6 +91,7 @@ class SAC:
         precision: str = "fp32",
         learn_temperature: bool = True,
     ):
+        keep_freed_memory()
         self.params, self.role, self.gamma = params, role, gamma
         self.k, self.obs_dim, self.act_dim = len(seeds), obs_dim, act_dim
         self.device = torch.device(device)

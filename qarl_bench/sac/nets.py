@@ -12,7 +12,11 @@ from torch import nn
 from torch.nn import functional as F
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
-_ACTIVATIONS = {"relu": F.relu, "tanh": torch.tanh, "elu": F.elu}
+_INPLACE = {
+    "relu": torch.relu_,
+    "tanh": torch.tanh_,
+    "elu": F.elu_,
+}
 _GAINS = {"relu": math.sqrt(2.0), "tanh": 5.0 / 3.0, "elu": 1.0}
 
 
@@ -34,14 +38,22 @@ class BatchedLinear(nn.Module):
             self.bias.zero_()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        # A width of one sends batched matmul down a different kernel for K = 1 than for K > 1,
-        # which changes rounding: these two forms keep a seed's numbers independent of K.
-        fan_in, fan_out = self.weight.shape[1:]
-        if fan_out == 1:
-            return (x * self.weight.transpose(1, 2)).sum(dim=-1, keepdim=True) + self.bias
-        if fan_in == 1:
-            return torch.addcmul(self.bias, x, self.weight)
-        return torch.baddbmm(self.bias, x, self.weight)
+        return batched_affine(x, self.weight, self.bias)
+
+
+def batched_affine(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """x (K, B, in) @ weight (K, in, out) + bias (K, 1, out), with a seed's numbers independent of K.
+
+    A width of one (a critic's output) sends batched matmul down kernels whose rounding depends on
+    the number of matrices in the batch (the gradient's outer product, too); a fan-in of one is an
+    outer product itself. Both are written elementwise instead, which rounds the same for any K.
+    """
+    fan_in, fan_out = weight.shape[1:]
+    if fan_out == 1:
+        return (x * weight.transpose(1, 2)).sum(dim=-1, keepdim=True) + bias
+    if fan_in == 1:
+        return torch.addcmul(bias, x, weight)
+    return torch.baddbmm(bias, x, weight)
 
 
 class BatchedMLP(nn.Module):
@@ -53,7 +65,7 @@ class BatchedMLP(nn.Module):
             BatchedLinear(k, a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=False)
         )
         self.activation = activation
-        self._act = _ACTIVATIONS[activation]
+        self._act = _INPLACE[activation]
 
     def reset(self, generators: Sequence[torch.Generator]) -> None:
         # Layer after layer, each seed's generator only fills its own rows: a seed's weights are
@@ -63,9 +75,16 @@ class BatchedMLP(nn.Module):
             layer.reset(generators, 1.0 if last else _GAINS[self.activation])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        for layer in self.layers[:-1]:
-            x = self._act(layer(x))
-        return self.layers[-1](x)
+        # Plain attribute access instead of module calls and ModuleList slices (this runs for
+        # every environment step), and activations in place: the matmul's backward needs only
+        # its inputs, so overwriting its output saves an allocation and a pass over memory.
+        layers = self.layers._modules.values()
+        last = len(layers) - 1
+        for i, layer in enumerate(layers):
+            x = batched_affine(x, layer.weight, layer.bias)
+            if i < last:
+                x = self._act(x)
+        return x
 
 
 class TanhGaussianActor(nn.Module):
@@ -97,12 +116,16 @@ class TanhGaussianActor(nn.Module):
         log_prob = log_prob - 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))
         return torch.tanh(u), log_prob.sum(-1)
 
+    @torch.no_grad()
     def act(self, obs: torch.Tensor, noise: torch.Tensor | None) -> torch.Tensor:
         """Actions for one step of K environments: obs (K, obs_dim) -> (K, act_dim)."""
-        mean, log_std = self(obs.unsqueeze(1))
+        # Called at every environment step: the fewest operations, in place where a fresh tensor
+        # allows it (the numbers are those of ``sample``'s formula).
+        mean, log_std = self.net(obs.unsqueeze(1)).float().split(self.act_dim, dim=-1)
         if noise is None:
             return torch.tanh(mean).squeeze(1)
-        return torch.tanh(mean + log_std.exp() * noise.unsqueeze(1)).squeeze(1)
+        std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp_()
+        return std.mul_(noise.unsqueeze(1)).add_(mean).tanh_().squeeze(1)
 
 
 class TwinCritic(nn.Module):
