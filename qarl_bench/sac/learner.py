@@ -180,6 +180,12 @@ class SAC:
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.sum().backward()
         self.critic_opt.step()
+        # The actor step leaves the critic as it is: the targets follow it now, while the new
+        # weights are still in cache, rather than after the actor's pass has evicted them.
+        with torch.no_grad():
+            torch._foreach_lerp_(
+                list(self.critic_target.parameters()), list(self.critic.parameters()), p.tau
+            )
         self._log("loss/critic", critic_loss.detach())
         self._log("q", q.detach().mean(dim=(1, 2)))
 
@@ -203,10 +209,6 @@ class SAC:
             self._log("loss/actor", actor_loss.detach())
             self._log("entropy", -log_prob.mean(dim=1))
 
-        with torch.no_grad():
-            torch._foreach_lerp_(
-                list(self.critic_target.parameters()), list(self.critic.parameters()), p.tau
-            )
         self._log("temperature", temperature.mean(dim=1))
         self.updates += 1
 

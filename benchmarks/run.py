@@ -1,0 +1,299 @@
+"""Speed of qarl-bench against its peers, measured side by side in one run (``tox -e bench``).
+
+    python benchmarks/run.py                      # every measurement (about 20 minutes on 2 cores)
+    python benchmarks/run.py --quick              # a 1-2 minute smoke of every measurement
+    python benchmarks/run.py --only bare training peer   # pick measurements
+    python benchmarks/run.py --json out.json --markdown out.md
+
+Measurements (each in processes of its own, one torch thread each, at most ``--jobs`` at a time):
+
+- ``bare``: the SAC update alone, seed-updates/s for K = 1, 4, 8 (2 x 256, fp32), K = 1, 8 in bf16
+  and with the paper's 3 x 256 networks (``speed_bare.py``);
+- ``training``: qarl-bench SAC and QARL (both players) on cheetah-run at one gradient step per env
+  step, K = 1 and K = 8 (``speed_training.py``);
+- ``peer``: Stable-Baselines3 SAC on the same task with the same settings;
+- ``paper``: QARL at the paper's settings on cartpole-swingup, K = 1 and K = 8, throughput and
+  resident memory over at least 50,000 gradient steps (``speed_paper.py``);
+- ``overhead``: a ``qarl-bench run`` trial against the same agent trained directly, and the
+  curriculum's update time (``speed_overhead.py``).
+
+All rates are per core: steps summed over the K seeds of a process, per second of that process's CPU
+time (a single-threaded process uses one core); wall-clock rates are kept in the JSON. The printout
+ends with the ratios (qarl-bench / SB3, training / bare, against the authors' implementation) and
+which targets of the speed issue hold.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+from speed_common import SB3_MISSING, parse_result  # noqa: E402
+from speed_paper import AUTHORS_STEPS_PER_S  # noqa: E402
+
+MEASUREMENTS = ("bare", "training", "peer", "paper", "overhead")
+
+
+@dataclass
+class Job:
+    name: str
+    script: str
+    measurement: str
+    options: dict = field(default_factory=dict)
+    slots: int = 1  # cores it occupies (the framework comparison runs two processes itself)
+
+    def command(self, quick: bool) -> list[str]:
+        cmd = [sys.executable, str(HERE / self.script), self.measurement]
+        cmd += ["--quick"] if quick else []
+        cmd += [f"{k}={json.dumps(v)}" for k, v in self.options.items()]
+        return cmd
+
+
+def plan(only: set[str]) -> list[list[Job]]:
+    """Groups of jobs, run one group after another; inside a group up to --jobs at a time."""
+    throughput = []
+    if "bare" in only:
+        throughput += [Job("bare 2x256 fp32", "speed_bare.py", "bare", {"ks": [1, 4, 8]})]
+    if "peer" in only:
+        throughput += [Job("sb3 sac", "speed_training.py", "sb3")]
+    if "bare" in only:
+        throughput += [
+            Job("bare 3x256 fp32", "speed_bare.py", "bare", {"ks": [1, 8], "hidden": [256] * 3}),
+            Job("bare 2x256 bf16", "speed_bare.py", "bare", {"ks": [1, 8], "precision": "bf16"}),
+        ]
+    if "training" in only:
+        throughput += [Job(f"{algo} K={k}", "speed_training.py", algo, {"k": k})
+                       for algo in ("sac", "qarl") for k in (1, 8)]
+    groups = [throughput] if throughput else []
+    if "overhead" in only:
+        groups.append([Job("framework", "speed_overhead.py", "framework", slots=2),
+                       Job("curriculum", "speed_overhead.py", "curriculum")])
+    if "paper" in only:
+        groups.append([Job(f"paper K={k}", "speed_paper.py", "paper", {"k": k}) for k in (1, 8)])
+    return groups
+
+
+def run_groups(groups: list[list[Job]], quick: bool, slots: int, log) -> dict[str, dict]:
+    env = {**os.environ, "MUJOCO_GL": "disable", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    results: dict[str, dict] = {}
+    for group in groups:
+        waiting, running = list(group), {}
+        while waiting or running:
+            used = sum(job.slots for job in running.values())
+            while waiting and (not running or used + waiting[0].slots <= slots):
+                job = waiting.pop(0)
+                proc = subprocess.Popen(job.command(quick), cwd=ROOT, env=env,
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                running[proc] = job
+                used += job.slots
+                log(f"  started {job.name}")
+            finished = _wait_any(running)
+            job = running.pop(finished)
+            stdout, stderr = finished.communicate()
+            result = parse_result(stdout)
+            if finished.returncode != 0 or result is None:
+                tail = "\n".join((stdout + stderr).strip().splitlines()[-15:])
+                log(f"  FAILED {job.name} (exit {finished.returncode}):\n{tail}")
+                results[job.name] = {"failed": True, "error": tail}
+            else:
+                results[job.name] = result
+                log(f"  done {job.name}")
+    return results
+
+
+def _wait_any(running: dict) -> subprocess.Popen:
+    while True:
+        for proc in running:
+            if proc.poll() is not None:
+                return proc
+        time.sleep(0.2)
+
+
+# --- the report ------------------------------------------------------------------------------------
+def _ok(result: dict | None) -> bool:
+    return bool(result) and not result.get("failed")
+
+
+def _bare(results, name, k):
+    r = results.get(name)
+    return r["seed_updates_per_s"][str(k)]["cpu"] if _ok(r) else None
+
+
+def _train(results, name):
+    r = results.get(name)
+    return r["seed_steps_per_s"]["cpu"] if _ok(r) else None
+
+
+def _fmt(x, digits=1):
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _ratio(a, b):
+    return None if a is None or b is None or b == 0 else a / b
+
+
+def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str, str, bool | None]]]:
+    lines = [f"machine: {machine['cpu']}, {machine['cores']} cores, torch {machine['torch']} "
+             f"({machine['capability']}), one torch thread per process",
+             "rates: per core = summed over a process's K seeds, per second of its CPU time"]
+    sb3 = _train(results, "sb3 sac")
+    rows = []
+    if any(n.startswith("bare") for n in results):
+        lines.append("\nbare SAC update (batch 256; cheetah-run dims 17 -> 6), seed-updates/s:")
+        for name, ks in (("bare 2x256 fp32", (1, 4, 8)), ("bare 2x256 bf16", (1, 8)),
+                         ("bare 3x256 fp32", (1, 8))):
+            if name in results:
+                figures = "  ".join(f"K={k}: {_fmt(_bare(results, name, k))}" for k in ks)
+                lines.append(f"  {name[5:]:<10} {figures}")
+    training = [n for n in ("sac K=1", "sac K=8", "qarl K=1", "qarl K=8") if n in results]
+    if training or sb3 is not None:
+        lines.append("\ntraining on cheetah-run, 1 gradient step per env step (2 x 256), seed-steps/s:")
+        for name in training:
+            k = int(name.split("=")[1])
+            rate = _train(results, name)
+            bare = _bare(results, "bare 2x256 fp32", k)
+            lines.append(f"  qarl-bench {name:<9} {_fmt(rate):>7}   / SB3 {_fmt(_ratio(rate, sb3), 2):>5}"
+                         f"   training / bare {_fmt(_ratio(rate, bare), 2):>5}")
+        lines.append(f"  SB3 SAC              {_fmt(sb3):>7}")
+    papers = [n for n in ("paper K=1", "paper K=8") if n in results]
+    if papers:
+        lines.append(f"\nQARL at the paper's settings on cartpole-swingup (authors: "
+                     f"{AUTHORS_STEPS_PER_S:.0f} env steps/s per core):")
+        for name in papers:
+            r = results[name]
+            if not _ok(r):
+                lines.append(f"  {name}: failed")
+                continue
+            rate = r["steady_seed_steps_per_s"]["cpu"]
+            lines.append(
+                f"  {name}: {rate:.1f} seed-steps/s ({rate / AUTHORS_STEPS_PER_S:.2f} x authors), "
+                f"{r['steady_seed_updates_per_s']['cpu']:.1f} seed-updates/s; {r['seed_updates']} "
+                f"seed-updates in {r['iterations']} iterations, buffers of {r['buffer_size']}")
+            lines.append(
+                f"    RSS MiB: start {r['rss_start_mib']:.0f}, buffers full {r['rss_full_mib']:.0f}, "
+                f"end {r['rss_end_mib']:.0f}, peak {r['peak_rss_mib']:.0f}; after full: "
+                f"{r['rss_growth_after_full_kib']:+.0f} KiB over {r['updates_after_full']} "
+                f"seed-updates ({r['rss_growth_kib_per_1000_updates']:+.2f} KiB per 1000)")
+            series = r["series"]
+            step = max(1, len(series) // 8)
+            lines.append("    RSS over time (iteration: MiB): " + ", ".join(
+                f"{s['iteration']}: {s['rss_mib']:.0f}" for s in series[::step]))
+    fw, cur = results.get("framework"), results.get("curriculum")
+    iteration_s = None
+    if _ok(results.get("paper K=1")):
+        p = results["paper K=1"]
+        iteration_s = 5000 / p["steady_seed_steps_per_s"]["cpu"]
+    if _ok(fw) or _ok(cur):
+        lines.append("\nframework overhead:")
+    if _ok(fw):
+        lines.append(
+            f"  qarl-bench run vs direct ({fw['iterations']} iterations of {fw['episodes_per_phase']} "
+            f"episodes per phase, QARL paper nets): CPU {fw['cli']['process_cpu_s']:.1f} s vs "
+            f"{fw['direct']['process_cpu_s']:.1f} s -> overhead {fw['overhead_cpu_s']:.1f} s = "
+            f"{fw['overhead_share']:.1%} of the trial; training loops (wall) "
+            f"{fw['cli']['trial_loop_wall_s']:.1f} s vs {fw['direct']['loop_wall_s']:.1f} s "
+            f"({fw['loop_overhead_share']:+.1%})")
+    if _ok(cur):
+        share = f" = {cur['mean_s_per_iteration'] / iteration_s:.2%} of a K=1 paper iteration" \
+            if iteration_s else ""
+        lines.append(f"  SelfPacedGamma: {cur['mean_s_per_iteration'] * 1e3:.1f} ms per iteration "
+                     f"(an update every 3rd: mean {cur['mean_update_s'] * 1e3:.0f} ms, longest "
+                     f"{cur['max_update_s'] * 1e3:.0f} ms){share}")
+
+    # targets of the speed issue
+    def check(name, value, goal, text):
+        rows.append((name, text, None if value is None else value >= goal))
+
+    p1 = results.get("paper K=1")
+    p8 = results.get("paper K=8")
+    r1 = p1["steady_seed_steps_per_s"]["cpu"] / AUTHORS_STEPS_PER_S if _ok(p1) else None
+    r8 = p8["steady_seed_steps_per_s"]["cpu"] / AUTHORS_STEPS_PER_S if _ok(p8) else None
+    check("QARL paper, K=8 >= 3x authors", r8, 3.0, f"{_fmt(r8, 2)} x")
+    check("QARL paper, K=1 >= 1.5x authors", r1, 1.5, f"{_fmt(r1, 2)} x")
+    for name, r in (("K=1", p1), ("K=8", p8)):
+        growth = r["rss_growth_kib_per_1000_updates"] if _ok(r) else None
+        # flat: under 1 KiB per 1000 updates (the authors' code: 40,000-160,000)
+        rows.append((f"QARL paper memory flat, {name}", f"{_fmt(growth, 2)} KiB/1000 updates",
+                     None if growth is None else growth < 1.0))
+    s1, s8 = _train(results, "sac K=1"), _train(results, "sac K=8")
+    check("SAC K=1 >= 1.2x SB3", _ratio(s1, sb3), 1.2, f"{_fmt(_ratio(s1, sb3), 2)} x")
+    b1 = _bare(results, "bare 2x256 fp32", 1)
+    check("SAC K=1 >= 85% of bare", _ratio(s1, b1), 0.85, f"{_fmt(_ratio(s1, b1), 2)}")
+    check("SAC K=8 >= 2x SB3 (fp32)", _ratio(s8, sb3), 2.0, f"{_fmt(_ratio(s8, sb3), 2)} x")
+    bf8, fp8 = _bare(results, "bare 2x256 bf16", 8), _bare(results, "bare 2x256 fp32", 8)
+    rows.append(("SAC K=8 >= 3x SB3 with bf16", "bf16 update / fp32 update at K=8: "
+                 f"{_fmt(_ratio(bf8, fp8), 2)}", None if bf8 is None or fp8 is None else False))
+    if _ok(fw):
+        rows.append(("framework overhead < 5%", f"{fw['overhead_share']:.1%}",
+                     fw["overhead_share"] < 0.05))
+    if _ok(cur) and iteration_s:
+        share = cur["mean_s_per_iteration"] / iteration_s
+        rows.append(("curriculum update < 2%", f"{share:.2%}", share < 0.02))
+    lines.append("\ntargets:")
+    for name, text, ok in rows:
+        mark = {True: "met", False: "MISSED", None: "not measured"}[ok]
+        lines.append(f"  {name:<34} {text:<40} {mark}")
+    return "\n".join(lines), rows
+
+
+def machine_info() -> dict:
+    import torch
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "torch": torch.__version__,
+            "capability": torch.backends.cpu.get_cpu_capability(), "python": platform.python_version()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="a 1-2 minute smoke of every measurement")
+    parser.add_argument("--only", nargs="+", choices=MEASUREMENTS, help="measurements to run")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                        help="processes at a time (default: 2, one per core of the reference machine)")
+    parser.add_argument("--json", type=Path, help="write every result here")
+    parser.add_argument("--markdown", type=Path, help="write the printout here as a fenced block")
+    args = parser.parse_args(argv)
+    only = set(args.only or MEASUREMENTS)
+    if "peer" in only:
+        try:
+            import stable_baselines3  # noqa: F401
+        except ImportError:
+            print(f"error: {SB3_MISSING}", file=sys.stderr)
+            return 2
+    machine = machine_info()
+    start = time.perf_counter()
+    print(f"qarl-bench speed benchmark ({'quick' if args.quick else 'full'}): "
+          f"{', '.join(m for m in MEASUREMENTS if m in only)}; {args.jobs} at a time", flush=True)
+    results = run_groups(plan(only), args.quick, max(1, args.jobs), lambda s: print(s, flush=True))
+    text, rows = report(results, machine)
+    elapsed = time.perf_counter() - start
+    print("\n" + text + f"\n\n(benchmark wall time {elapsed / 60:.1f} min)")
+    if args.json:
+        args.json.write_text(json.dumps({"machine": machine, "quick": args.quick,
+                                         "wall_s": elapsed, "results": results}, indent=1))
+    if args.markdown:
+        args.markdown.write_text("```\n" + text + "\n```\n")
+    return 1 if any(r.get("failed") for r in results.values()) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""The project's SAC update alone (no environment): seed-updates per second (gradient steps summed
+over the K seeds of one batched update).
+
+    python benchmarks/speed_bare.py bare [--quick] [ks=[1,4,8]] [hidden=[256,256]] [precision="fp32"]
+
+One player with the dimensions of cheetah-run (17 observations, 6 actions), batch 256, a replay buffer
+of 10,000 random transitions, learned temperature: exactly ``SAC.update`` with its critic, actor and
+temperature steps. The K values are timed in interleaved rounds (round-robin windows in one process),
+so that a neighbour's load falls on all of them alike; each figure is the median over its windows.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from speed_common import Clock, worker_main  # noqa: E402
+
+OBS_DIM, ACT_DIM = 17, 6  # dm_control cheetah-run
+
+
+def make_player(k: int, hidden, precision: str = "fp32", obs_dim: int = OBS_DIM,
+                act_dim: int = ACT_DIM, batch_size: int = 256):
+    import torch
+
+    from qarl_bench.sac.learner import SAC, SACParams
+
+    params = SACParams(hidden=tuple(hidden), batch_size=batch_size, learning_starts=1,
+                       actor_starts=1)
+    player = SAC(params, obs_dim=obs_dim, act_dim=act_dim, seeds=list(range(k)),
+                 role="protagonist", gamma=0.99, capacity=10_000, precision=precision)
+    generator = torch.Generator().manual_seed(0)
+    player.buffer.data.normal_(generator=generator)
+    player.buffer.data[..., obs_dim:obs_dim + act_dim].clamp_(-1, 1)
+    player.buffer.size = player.buffer.capacity
+    for _ in range(3):  # first calls allocate optimiser state
+        player.update()
+    return player
+
+
+def bare(quick: bool = False, ks=(1, 4, 8), hidden=(256, 256), precision: str = "fp32",
+         rounds: int | None = None, window: float | None = None, batch_size: int = 256) -> dict:
+    rounds = rounds or (2 if quick else 5)
+    window = window or (0.3 if quick else 1.0)
+    players = {k: make_player(k, hidden, precision, batch_size=batch_size) for k in ks}
+    cpu_rates: dict[int, list[float]] = {k: [] for k in ks}
+    wall_rates: dict[int, list[float]] = {k: [] for k in ks}
+    for _ in range(rounds):
+        for k, player in players.items():
+            clock, n = Clock().start(), 0
+            while clock.read()[0] < window:
+                player.update()
+                n += 1
+            cpu, wall = clock.read()
+            cpu_rates[k].append(n * k / cpu)
+            wall_rates[k].append(n * k / wall)
+    return {
+        "hidden": list(hidden), "precision": precision, "batch_size": batch_size,
+        "rounds": rounds, "window_s": window,
+        "seed_updates_per_s": {
+            str(k): {"cpu": statistics.median(cpu_rates[k]), "wall": statistics.median(wall_rates[k]),
+                     "cpu_best": max(cpu_rates[k])}
+            for k in ks
+        },
+    }
+
+
+if __name__ == "__main__":
+    worker_main({"bare": bare})

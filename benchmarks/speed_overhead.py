@@ -1,0 +1,162 @@
+"""The framework's own overhead: a trial through ``qarl-bench run`` against the same agent trained
+directly, and the cost of QARL's curriculum updates.
+
+    python benchmarks/speed_overhead.py framework [--quick]     # runs the two below, side by side
+    python benchmarks/speed_overhead.py direct suite="..." iterations=N
+    python benchmarks/speed_overhead.py cli suite="..."
+    python benchmarks/speed_overhead.py curriculum [--quick]
+
+``framework`` writes a one-trial suite (QARL at the paper's settings on cartpole-swingup, one seed,
+a few iterations, checkpoints every iteration, learning-curve episodes as usual, no final evaluation)
+and starts two processes at once, one per core: ``cli`` runs it with ``qarl-bench run`` (default
+executor: a worker process; the driver plans, writes the store, follows progress); ``direct`` builds
+the same agent from the same plan (``runner.build_agent``) and runs the same loop of training
+iterations and learning-curve episodes, nothing else. Overhead = extra CPU time of the ``qarl-bench
+run`` process tree over the direct one, as a share of the former; the fixed part (imports, planning,
+starting a worker) is included. The training loop alone is compared too, by wall time: the trial's
+loop as the store records it (training, curve episodes, checkpoints, progress) against the direct loop.
+
+``curriculum``: SelfPacedGamma at the paper's settings (M = 30 pairs, 10 episodes per iteration, so
+an update every third iteration), returns above the threshold so that every update solves its
+constrained problem; mean time per iteration and the longest update.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from speed_common import Clock, parse_result, worker_main  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+TASK = "cartpole-swingup"
+
+
+def suite_text(iterations: int, episodes: int) -> str:
+    return textwrap.dedent(f"""\
+        name: overhead
+        seeds: 1
+        budget: {{iterations: {iterations}, episodes_per_phase: {episodes}, horizon: 500,
+                  checkpoint_every: 1}}
+        environments: [{TASK}]
+        algorithms:
+          - {{name: qarl, curriculum: {{name: self-paced-gamma, xi: 10}}}}
+        evaluation: {{nominal: false, adversary: false, sweeps: false, grid: false, curve_episodes: 2}}
+        """)
+
+
+def direct(quick: bool = False, suite: str = "", iterations: int = 1) -> dict:
+    import numpy as np
+
+    from qarl_bench.resolve import resolve_file
+    from qarl_bench.rollout import run_episodes
+    from qarl_bench.runner import build_agent
+
+    total = Clock().start()
+    trials = list(resolve_file(suite).trials)
+    agent, make_env, _ = build_agent(trials)
+    curve_envs = [make_env() for _ in trials]
+    loop = Clock().start()
+    for it in range(iterations):
+        agent.train_iteration(it)
+        seeds = np.tile(np.random.default_rng([10**6, it]).integers(0, 2**31, 2), (len(trials), 1))
+        protagonist = agent.protagonist()
+        run_episodes(curve_envs, protagonist, None, seeds, True)
+        run_episodes(curve_envs, protagonist, agent.curve_adversary(), seeds, True)
+    loop_cpu, loop_wall = loop.read()
+    _, wall = total.read()
+    usage = resource.getrusage(resource.RUSAGE_SELF)  # the whole process: interpreter, imports too
+    return {"loop_cpu_s": loop_cpu, "loop_wall_s": loop_wall,
+            "process_cpu_s": usage.ru_utime + usage.ru_stime, "process_wall_s": wall}
+
+
+def cli(quick: bool = False, suite: str = "") -> dict:
+    out = Path(tempfile.mkdtemp(prefix="qarl-bench-overhead-"))
+    code = "import sys; from qarl_bench.cli import main; sys.exit(main(sys.argv[1:]))"
+    clock = Clock().start()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    done = subprocess.run([sys.executable, "-c", code, "run", suite, "--jobs", "1", "--plain",
+                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    _, wall = clock.read()
+    if done.returncode != 0:
+        raise RuntimeError(f"qarl-bench run failed:\n{done.stdout}\n{done.stderr}")
+    with sqlite3.connect(out / "results.sqlite") as db:
+        trial_wall, started, finished, status = db.execute(
+            "SELECT wall_s, started, finished, status FROM trials").fetchone()
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"process_cpu_s": cpu, "process_wall_s": wall, "trial_loop_wall_s": trial_wall,
+            "trial_wall_s": finished - started, "status": status, "out": str(out)}
+
+
+def framework(quick: bool = False, iterations: int | None = None, episodes: int | None = None) -> dict:
+    iterations = iterations or (1 if quick else 3)
+    episodes = episodes or (1 if quick else 3)
+    folder = Path(tempfile.mkdtemp(prefix="qarl-bench-overhead-"))
+    suite = folder / "overhead.yaml"
+    suite.write_text(suite_text(iterations, episodes))
+    script = str(Path(__file__).resolve())
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    commands = {
+        "direct": [sys.executable, script, "direct", f"suite={json.dumps(str(suite))}",
+                   f"iterations={iterations}"],
+        "cli": [sys.executable, script, "cli", f"suite={json.dumps(str(suite))}"],
+    }
+    # side by side, one process per core: the same machine load falls on both
+    started = {name: subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True)
+               for name, command in commands.items()}
+    results = {}
+    for name, proc in started.items():
+        stdout, stderr = proc.communicate()
+        result = parse_result(stdout)
+        if proc.returncode != 0 or result is None:
+            raise RuntimeError(f"{name} failed ({proc.returncode}):\n{stdout}\n{stderr[-3000:]}")
+        results[name] = result
+    cpu_direct = results["direct"]["process_cpu_s"]
+    cpu_cli = results["cli"]["process_cpu_s"]
+    overhead = cpu_cli - cpu_direct
+    return {
+        "iterations": iterations, "episodes_per_phase": episodes, "task": TASK,
+        "direct": results["direct"], "cli": results["cli"],
+        "overhead_cpu_s": overhead, "overhead_share": overhead / cpu_cli,
+        # the per-iteration part: the trial loop's wall (store) against the direct loop's wall
+        "loop_overhead_share": 1 - results["direct"]["loop_wall_s"] / results["cli"]["trial_loop_wall_s"],
+    }
+
+
+def curriculum(quick: bool = False, iterations: int | None = None) -> dict:
+    import numpy as np
+
+    from qarl_bench.api import CurriculumContext
+    from qarl_bench.curricula import SelfPacedGamma, SelfPacedGammaParams
+
+    iterations = iterations or (9 if quick else 60)
+    teacher = SelfPacedGamma(SelfPacedGammaParams(), CurriculumContext(200, 5, 0.99, 500))
+    rng = np.random.default_rng(0)
+    times = []
+    for it in range(iterations):
+        values = teacher.sample(10, rng)
+        returns = rng.uniform(40, 60, 10)  # above xi = 10: every update solves its problem
+        start = time.perf_counter()
+        teacher.observe(values, returns)
+        teacher.end_iteration(it)
+        times.append(time.perf_counter() - start)
+    updates = [t for i, t in enumerate(times) if (i + 1) % 3 == 0]
+    return {"iterations": iterations, "mean_s_per_iteration": float(np.mean(times)),
+            "max_update_s": float(np.max(updates)), "mean_update_s": float(np.mean(updates)),
+            "accepted": teacher.accepted, "final_shape": float(teacher.shape)}
+
+
+if __name__ == "__main__":
+    worker_main({"framework": framework, "direct": direct, "cli": cli, "curriculum": curriculum})

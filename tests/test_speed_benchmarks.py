@@ -1,0 +1,133 @@
+"""The speed benchmark's machinery at toy sizes: what it measures, its worker protocol, its verdicts.
+No timing is asserted (this machine is shared); the figures themselves come from benchmarks/run.py."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+sys.path.insert(0, str(BENCH))
+
+import run as bench_run  # noqa: E402
+import speed_bare  # noqa: E402
+import speed_common  # noqa: E402
+import speed_paper  # noqa: E402
+import speed_training  # noqa: E402
+
+TINY = {"hidden": [16, 16], "batch_size": 16}
+
+
+def test_bare_rates_every_k_in_interleaved_rounds():
+    out = speed_bare.bare(ks=[1, 2], hidden=[16, 16], rounds=2, window=0.02, batch_size=16)
+    assert set(out["seed_updates_per_s"]) == {"1", "2"}
+    for figures in out["seed_updates_per_s"].values():
+        assert figures["cpu"] > 0 and figures["wall"] > 0 and figures["cpu_best"] >= figures["cpu"]
+
+
+def test_training_clock_covers_only_learning_iterations():
+    out = speed_training.sac(quick=True, k=2, overrides={**TINY, "learning_starts": 100,
+                                                         "actor_starts": 100})
+    # quick: iteration 0 (100 steps x 1 episode) is the warm-up, then one timed iteration
+    assert out["env_steps_per_seed"] == 100 and out["updates_per_seed"] == 100
+    assert out["seed_steps_per_s"]["cpu"] > 0
+
+
+def test_qarl_training_counts_both_phases():
+    out = speed_training.qarl(quick=True, k=1, overrides=TINY)
+    assert out["env_steps_per_seed"] == 200  # adversary phase + protagonist phase
+    assert out["updates_per_seed"] == 200  # one gradient step per env step, in both phases
+
+
+def test_paper_run_records_memory_every_iteration_and_stops_after_the_steady_part():
+    out = speed_paper.paper(quick=True, k=2, buffer_size=120, horizon=60,
+                            overrides={**TINY, "learning_starts": 60, "actor_starts": 60})
+    series = out["series"]
+    assert [s["iteration"] for s in series] == list(range(out["iterations"]))
+    assert out["iterations"] == speed_paper.STEADY_FROM + 2
+    assert all(s["rss_mib"] > 0 and s["peak_rss_mib"] >= s["rss_mib"] * 0.5 for s in series)
+    assert out["seed_updates"] == series[-1]["updates"] > 0
+    assert out["updates_after_full"] == series[-1]["updates"] - series[speed_paper.STEADY_FROM - 1]["updates"]
+
+
+def test_worker_prints_its_result_as_the_last_result_line():
+    done = subprocess.run([sys.executable, str(BENCH / "speed_overhead.py"), "curriculum", "--quick",
+                           "iterations=3"], capture_output=True, text=True, check=True)
+    result = speed_common.parse_result(done.stdout)
+    assert result["measurement"] == "curriculum" and result["iterations"] == 3
+    assert speed_common.parse_result("noise\nRESULT {\"a\": 1}\nRESULT {\"a\": 2}\n") == {"a": 2}
+    assert speed_common.parse_result("no result") is None
+
+
+def _fake_results(sac8=150.0, sb3=60.0, growth=0.0):
+    def bare(rates):
+        return {"seed_updates_per_s": {k: {"cpu": v, "wall": v, "cpu_best": v} for k, v in rates.items()}}
+
+    def train(rate):
+        return {"seed_steps_per_s": {"cpu": rate, "wall": rate}}
+
+    def paper(rate):
+        return {"steady_seed_steps_per_s": {"cpu": rate, "wall": rate},
+                "steady_seed_updates_per_s": {"cpu": rate / 3, "wall": rate / 3},
+                "seed_updates": 50000, "iterations": 31, "buffer_size": 5000, "rss_start_mib": 300,
+                "rss_full_mib": 500, "rss_end_mib": 500, "peak_rss_mib": 510,
+                "rss_growth_after_full_kib": growth * 48, "rss_growth_kib_per_1000_updates": growth,
+                "updates_after_full": 48000,
+                "series": [{"iteration": i, "rss_mib": 500} for i in range(31)]}
+
+    return {
+        "bare 2x256 fp32": bare({"1": 100.0, "4": 120.0, "8": 130.0}),
+        "bare 2x256 bf16": bare({"1": 60.0, "8": 70.0}),
+        "sb3 sac": train(sb3), "sac K=1": train(80.0), "sac K=8": train(sac8),
+        "paper K=1": paper(180.0), "paper K=8": paper(200.0),
+    }
+
+
+def _verdicts(results):
+    _, rows = bench_run.report(results, {"cpu": "test", "cores": 2, "torch": "x", "capability": "x"})
+    return {name: ok for name, _, ok in rows}
+
+
+def test_report_judges_the_targets_from_the_figures():
+    verdicts = _verdicts(_fake_results())
+    assert verdicts["SAC K=8 >= 2x SB3 (fp32)"] is True  # 150 / 60
+    assert verdicts["SAC K=1 >= 1.2x SB3"] is True  # 80 / 60
+    assert verdicts["SAC K=1 >= 85% of bare"] is False  # 80 / 100
+    assert verdicts["QARL paper, K=1 >= 1.5x authors"] is True  # 180 / 89
+    assert verdicts["QARL paper, K=8 >= 3x authors"] is False  # 200 / 89
+    assert verdicts["QARL paper memory flat, K=1"] is True
+    assert "framework overhead < 5%" not in verdicts  # not measured: no verdict at all
+    worse = _verdicts(_fake_results(sac8=110.0, growth=40.0))
+    assert worse["SAC K=8 >= 2x SB3 (fp32)"] is False
+    assert worse["QARL paper memory flat, K=8"] is False
+
+
+def test_report_marks_what_was_not_measured():
+    results = _fake_results()
+    del results["sb3 sac"]
+    results["paper K=8"] = {"failed": True, "error": "boom"}
+    verdicts = _verdicts(results)
+    assert verdicts["SAC K=1 >= 1.2x SB3"] is None
+    assert verdicts["QARL paper, K=8 >= 3x authors"] is None
+
+
+def test_plan_picks_measurements_and_keeps_paper_runs_side_by_side():
+    groups = bench_run.plan({"paper", "bare"})
+    names = [[job.name for job in group] for group in groups]
+    assert names[-1] == ["paper K=1", "paper K=8"]
+    assert all("sb3" not in n and "sac" not in n for group in names for n in group)
+    job = groups[0][0]
+    command = job.command(quick=True)
+    assert "--quick" in command and any(arg.startswith("ks=") for arg in command)
+    assert json.loads(command[-1].split("=", 1)[1]) == job.options[command[-1].split("=")[0]]
+
+
+def test_missing_stable_baselines3_fails_with_one_clear_line(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import now raises ImportError
+    assert bench_run.main(["--only", "peer"]) == 2
+    err = capsys.readouterr().err
+    assert "Stable-Baselines3 is not installed" in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(SystemExit, match="Stable-Baselines3"):
+        speed_common.require_sb3()
