@@ -11,8 +11,11 @@ their checkpoints).
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
 import signal
+import threading
+import time
 import traceback
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -27,6 +30,14 @@ def _init_worker(events: mp.Queue) -> None:
     global _events
     _events = events
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
+    parent = os.getppid()
+
+    def watch_parent() -> None:  # a driver killed outright must not leave workers training on
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch_parent, daemon=True, name="qarl-bench-parent-watch").start()
 
 
 def _emit(event: tuple) -> None:

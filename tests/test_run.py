@@ -187,3 +187,28 @@ def test_changed_suite_keeps_old_trials_but_reports_the_current_plan(tmp_path):
     with open(tmp_path / "report" / "results.csv") as f:
         reported = {row["trial_id"] for row in csv.DictReader(f)}
     assert reported == {new}
+
+
+def test_killed_driver_leaves_no_worker_behind(tmp_path):
+    s = suite(tmp_path, iterations=60, horizon=100, seeds=1)
+    proc = subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", "run", str(s), "--plain"],
+                            cwd=tmp_path, env=env(tmp_path), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    run = tmp_path / "runs" / "s-default"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (run / "results.sqlite").exists() and rows(run, "SELECT COUNT(*) FROM curves")[0][0]:
+            break
+        time.sleep(0.2)
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True)
+    workers = [int(p) for p in children.stdout.split()]
+    assert workers
+    proc.kill()  # SIGKILL: no chance to clean up
+    proc.communicate(timeout=30)
+    deadline = time.time() + 30
+    alive = workers
+    while alive and time.time() < deadline:
+        time.sleep(0.5)
+        alive = [p for p in workers if Path(f"/proc/{p}").exists()
+                 and "zombie" not in Path(f"/proc/{p}/status").read_text().lower()]
+    assert not alive
