@@ -7,11 +7,12 @@
 
 Measurements (each in processes of its own, one torch thread each, at most ``--jobs`` at a time):
 
-- ``bare``: the SAC update alone, seed-updates/s for K = 1, 4, 8 (2 x 256, fp32), K = 1, 8 in bf16
-  and with the paper's 3 x 256 networks (``speed_bare.py``);
+- ``bare``: the SAC update alone, seed-updates/s for K = 1, 2, 4, 8 (2 x 256, fp32), K = 1, 8 in bf16
+  and K = 1, 4, 8 with the paper's 3 x 256 networks (``speed_bare.py``);
 - ``training``: qarl-bench SAC and QARL (both players) on cheetah-run at one gradient step per env
   step, K = 1 and K = 8 (``speed_training.py``);
-- ``peer``: Stable-Baselines3 SAC on the same task with the same settings;
+- ``peer``: Stable-Baselines3 SAC on the same task with the same settings, in one process with
+  qarl-bench SAC at K = 1 and 8, alternating episode by episode;
 - ``paper``: QARL at the paper's settings on cartpole-swingup, K = 1 and K = 8, throughput and
   resident memory over at least 50,000 gradient steps (``speed_paper.py``);
 - ``overhead``: a ``qarl-bench run`` trial against the same agent trained directly, and the
@@ -64,17 +65,18 @@ def plan(only: set[str]) -> list[list[Job]]:
     """Groups of jobs, run one group after another; inside a group up to --jobs at a time."""
     throughput = []
     if "bare" in only:
-        throughput += [Job("bare 2x256 fp32", "speed_bare.py", "bare", {"ks": [1, 4, 8]})]
-    if "peer" in only:
-        throughput += [Job("sb3 sac", "speed_training.py", "sb3")]
+        throughput += [Job("bare 2x256 fp32", "speed_bare.py", "bare", {"ks": [1, 2, 4, 8]})]
+    if "peer" in only or "training" in only:
+        # SB3 and qarl-bench SAC at K = 1 and 8 alternate in one process: the ratios' figures
+        throughput += [Job("sac side by side", "speed_training.py", "side_by_side",
+                           {"with_sb3": "peer" in only})]
     if "bare" in only:
         throughput += [
-            Job("bare 3x256 fp32", "speed_bare.py", "bare", {"ks": [1, 8], "hidden": [256] * 3}),
+            Job("bare 3x256 fp32", "speed_bare.py", "bare", {"ks": [1, 4, 8], "hidden": [256] * 3}),
             Job("bare 2x256 bf16", "speed_bare.py", "bare", {"ks": [1, 8], "precision": "bf16"}),
         ]
     if "training" in only:
-        throughput += [Job(f"{algo} K={k}", "speed_training.py", algo, {"k": k})
-                       for algo in ("sac", "qarl") for k in (1, 8)]
+        throughput += [Job(f"qarl K={k}", "speed_training.py", "qarl", {"k": k}) for k in (1, 8)]
     groups = [throughput] if throughput else []
     if "overhead" in only:
         groups.append([Job("framework", "speed_overhead.py", "framework", slots=2),
@@ -128,11 +130,13 @@ def _ok(result: dict | None) -> bool:
 
 def _bare(results, name, k):
     r = results.get(name)
-    return r["seed_updates_per_s"][str(k)]["cpu"] if _ok(r) else None
+    return r["seed_updates_per_s"].get(str(k), {}).get("cpu") if _ok(r) else None
 
 
 def _train(results, name):
     r = results.get(name)
+    if r is None and _ok(results.get("sac side by side")):
+        r = results["sac side by side"].get(name)  # "sb3 sac", "sac K=1", "sac K=8"
     return r["seed_steps_per_s"]["cpu"] if _ok(r) else None
 
 
@@ -152,12 +156,13 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
     rows = []
     if any(n.startswith("bare") for n in results):
         lines.append("\nbare SAC update (batch 256; cheetah-run dims 17 -> 6), seed-updates/s:")
-        for name, ks in (("bare 2x256 fp32", (1, 4, 8)), ("bare 2x256 bf16", (1, 8)),
-                         ("bare 3x256 fp32", (1, 8))):
+        for name, ks in (("bare 2x256 fp32", (1, 2, 4, 8)), ("bare 2x256 bf16", (1, 8)),
+                         ("bare 3x256 fp32", (1, 4, 8))):
             if name in results:
                 figures = "  ".join(f"K={k}: {_fmt(_bare(results, name, k))}" for k in ks)
                 lines.append(f"  {name[5:]:<10} {figures}")
-    training = [n for n in ("sac K=1", "sac K=8", "qarl K=1", "qarl K=8") if n in results]
+    training = [n for n in ("sac K=1", "sac K=8", "qarl K=1", "qarl K=8")
+                if _train(results, n) is not None]
     if training or sb3 is not None:
         lines.append("\ntraining on cheetah-run, 1 gradient step per env step (2 x 256), seed-steps/s:")
         for name in training:
@@ -166,7 +171,8 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
             bare = _bare(results, "bare 2x256 fp32", k)
             lines.append(f"  qarl-bench {name:<9} {_fmt(rate):>7}   / SB3 {_fmt(_ratio(rate, sb3), 2):>5}"
                          f"   training / bare {_fmt(_ratio(rate, bare), 2):>5}")
-        lines.append(f"  SB3 SAC              {_fmt(sb3):>7}")
+        lines.append(f"  SB3 SAC              {_fmt(sb3):>7}   (SB3 and qarl-bench SAC alternate in "
+                     "one process)")
     papers = [n for n in ("paper K=1", "paper K=8") if n in results]
     if papers:
         lines.append(f"\nQARL at the paper's settings on cartpole-swingup (authors: "
@@ -200,11 +206,15 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
     if _ok(fw):
         lines.append(
             f"  qarl-bench run vs direct ({fw['iterations']} iterations of {fw['episodes_per_phase']} "
-            f"episodes per phase, QARL paper nets): CPU {fw['cli']['process_cpu_s']:.1f} s vs "
-            f"{fw['direct']['process_cpu_s']:.1f} s -> overhead {fw['overhead_cpu_s']:.1f} s = "
-            f"{fw['overhead_share']:.1%} of the trial; training loops (wall) "
-            f"{fw['cli']['trial_loop_wall_s']:.1f} s vs {fw['direct']['loop_wall_s']:.1f} s "
-            f"({fw['loop_overhead_share']:+.1%})")
+            f"episodes per phase, QARL paper nets, 1 seed): CPU {fw['cli']['process_cpu_s']:.1f} s vs "
+            f"{fw['direct']['process_cpu_s']:.1f} s -> {fw['overhead_cpu_s']:.1f} s = "
+            f"{fw['overhead_share']:.1%} of this short trial")
+        if fw["fixed_cpu_s"] is not None:
+            lines.append(
+                f"    fixed {fw['fixed_cpu_s']:.1f} s per run, {fw['per_iteration_cpu_s']:+.2f} s per "
+                f"iteration ({fw['per_iteration_share']:+.1%}); in a {fw['paper_iterations']}-iteration"
+                f" trial: {fw['paper_length_share']:.1%}. Loops by wall: "
+                f"{fw['cli']['trial_loop_wall_s']:.1f} s vs {fw['direct']['loop_wall_s']:.1f} s")
     if _ok(cur):
         share = f" = {cur['mean_s_per_iteration'] / iteration_s:.2%} of a K=1 paper iteration" \
             if iteration_s else ""
@@ -223,10 +233,12 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
     check("QARL paper, K=8 >= 3x authors", r8, 3.0, f"{_fmt(r8, 2)} x")
     check("QARL paper, K=1 >= 1.5x authors", r1, 1.5, f"{_fmt(r1, 2)} x")
     for name, r in (("K=1", p1), ("K=8", p8)):
-        growth = r["rss_growth_kib_per_1000_updates"] if _ok(r) else None
-        # flat: under 1 KiB per 1000 updates (the authors' code: 40,000-160,000)
-        rows.append((f"QARL paper memory flat, {name}", f"{_fmt(growth, 2)} KiB/1000 updates",
-                     None if growth is None else growth < 1.0))
+        # flat: after the buffers filled, RSS grew by under 1% (the allocator's granularity; the
+        # authors' code grows by 40-160 KiB per gradient step, GiB over such a run)
+        share = r["rss_growth_after_full_kib"] / 1024 / r["rss_full_mib"] if _ok(r) else None
+        text = "-" if share is None else (f"{share:+.2%} of RSS after full, "
+                                          f"{r['rss_growth_kib_per_1000_updates']:+.1f} KiB/1000 upd.")
+        rows.append((f"QARL paper memory flat, {name}", text, None if share is None else share < 0.01))
     s1, s8 = _train(results, "sac K=1"), _train(results, "sac K=8")
     check("SAC K=1 >= 1.2x SB3", _ratio(s1, sb3), 1.2, f"{_fmt(_ratio(s1, sb3), 2)} x")
     b1 = _bare(results, "bare 2x256 fp32", 1)
@@ -236,8 +248,10 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
     rows.append(("SAC K=8 >= 3x SB3 with bf16", "bf16 update / fp32 update at K=8: "
                  f"{_fmt(_ratio(bf8, fp8), 2)}", None if bf8 is None or fp8 is None else False))
     if _ok(fw):
-        rows.append(("framework overhead < 5%", f"{fw['overhead_share']:.1%}",
-                     fw["overhead_share"] < 0.05))
+        text = f"{fw['overhead_share']:.1%} of a {fw['iterations']}-iteration trial"
+        if fw["paper_length_share"] is not None:
+            text += f", {fw['paper_length_share']:.1%} of {fw['paper_iterations']}"
+        rows.append(("framework overhead < 5%", text, fw["overhead_share"] < 0.05))
     if _ok(cur) and iteration_s:
         share = cur["mean_s_per_iteration"] / iteration_s
         rows.append(("curriculum update < 2%", f"{share:.2%}", share < 0.02))

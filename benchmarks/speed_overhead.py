@@ -7,14 +7,16 @@ directly, and the cost of QARL's curriculum updates.
     python benchmarks/speed_overhead.py curriculum [--quick]
 
 ``framework`` writes a one-trial suite (QARL at the paper's settings on cartpole-swingup, one seed,
-a few iterations, checkpoints every iteration, learning-curve episodes as usual, no final evaluation)
-and starts two processes at once, one per core: ``cli`` runs it with ``qarl-bench run`` (default
-executor: a worker process; the driver plans, writes the store, follows progress); ``direct`` builds
-the same agent from the same plan (``runner.build_agent``) and runs the same loop of training
-iterations and learning-curve episodes, nothing else. Overhead = extra CPU time of the ``qarl-bench
-run`` process tree over the direct one, as a share of the former; the fixed part (imports, planning,
-starting a worker) is included. The training loop alone is compared too, by wall time: the trial's
-loop as the store records it (training, curve episodes, checkpoints, progress) against the direct loop.
+learning from 500 transitions on so that every iteration is a learning one, checkpoints every
+iteration, learning-curve episodes as usual, no final evaluation) and starts two processes at once,
+one per core: ``cli`` runs it with ``qarl-bench run`` (default executor: a worker process; the driver
+plans, writes the store, follows progress); ``direct`` builds the same agent from the same plan
+(``runner.build_agent``) and runs the same loop of training iterations and learning-curve episodes,
+nothing else. Overhead = extra CPU time of the ``qarl-bench run`` process tree over the direct
+process (interpreter and imports included in both). It is measured for a trial of 1 iteration and
+one of N; the difference separates the fixed cost (the driver's imports and planning, starting a
+worker) from the cost per iteration (store writes, progress, checkpoints), and the two give the
+share in a trial of the paper's 200 iterations of that size.
 
 ``curriculum``: SelfPacedGamma at the paper's settings (M = 30 pairs, 10 episodes per iteration, so
 an update every third iteration), returns above the threshold so that every update solves its
@@ -50,7 +52,8 @@ def suite_text(iterations: int, episodes: int) -> str:
                   checkpoint_every: 1}}
         environments: [{TASK}]
         algorithms:
-          - {{name: qarl, curriculum: {{name: self-paced-gamma, xi: 10}}}}
+          - {{name: qarl, curriculum: {{name: self-paced-gamma, xi: 10}},
+             params: {{learning_starts: 500, actor_starts: 500}}}}
         evaluation: {{nominal: false, adversary: false, sweeps: false, grid: false, curve_episodes: 2}}
         """)
 
@@ -99,12 +102,8 @@ def cli(quick: bool = False, suite: str = "") -> dict:
             "trial_wall_s": finished - started, "status": status, "out": str(out)}
 
 
-def framework(quick: bool = False, iterations: int | None = None, episodes: int | None = None) -> dict:
-    iterations = iterations or (1 if quick else 3)
-    episodes = episodes or (1 if quick else 3)
-    folder = Path(tempfile.mkdtemp(prefix="qarl-bench-overhead-"))
-    suite = folder / "overhead.yaml"
-    suite.write_text(suite_text(iterations, episodes))
+def _side_by_side(suite: Path, iterations: int) -> dict:
+    """``cli`` and ``direct`` on the same suite at once, one process per core."""
     script = str(Path(__file__).resolve())
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     commands = {
@@ -112,7 +111,6 @@ def framework(quick: bool = False, iterations: int | None = None, episodes: int 
                    f"iterations={iterations}"],
         "cli": [sys.executable, script, "cli", f"suite={json.dumps(str(suite))}"],
     }
-    # side by side, one process per core: the same machine load falls on both
     started = {name: subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, text=True)
                for name, command in commands.items()}
@@ -123,15 +121,42 @@ def framework(quick: bool = False, iterations: int | None = None, episodes: int 
         if proc.returncode != 0 or result is None:
             raise RuntimeError(f"{name} failed ({proc.returncode}):\n{stdout}\n{stderr[-3000:]}")
         results[name] = result
-    cpu_direct = results["direct"]["process_cpu_s"]
-    cpu_cli = results["cli"]["process_cpu_s"]
-    overhead = cpu_cli - cpu_direct
+    results["overhead_cpu_s"] = results["cli"]["process_cpu_s"] - results["direct"]["process_cpu_s"]
+    return results
+
+
+def framework(quick: bool = False, iterations: int | None = None, episodes: int | None = None,
+              paper_iterations: int = 200) -> dict:
+    """Two trial lengths (1 and ``iterations``) separate the fixed cost from the per-iteration one
+    (quick: one trial of one iteration, no separation)."""
+    iterations = iterations or (1 if quick else 3)
+    episodes = episodes or (1 if quick else 3)
+    folder = Path(tempfile.mkdtemp(prefix="qarl-bench-overhead-"))
+    runs = {}
+    for n in sorted({1, iterations}):
+        suite = folder / f"overhead-{n}.yaml"
+        suite.write_text(suite_text(n, episodes))
+        runs[n] = _side_by_side(suite, n)
+    long = runs[iterations]
+    fixed = per_iteration = paper_share = iteration_cpu = None
+    if iterations > 1:
+        per_iteration = (long["overhead_cpu_s"] - runs[1]["overhead_cpu_s"]) / (iterations - 1)
+        fixed = runs[1]["overhead_cpu_s"] - per_iteration
+        iteration_cpu = long["direct"]["loop_cpu_s"] / iterations
+        # a trial of the paper's length at this iteration size: the fixed cost is spread over it
+        paper_share = (fixed + paper_iterations * per_iteration) / (
+            fixed + paper_iterations * (iteration_cpu + per_iteration))
     return {
         "iterations": iterations, "episodes_per_phase": episodes, "task": TASK,
-        "direct": results["direct"], "cli": results["cli"],
-        "overhead_cpu_s": overhead, "overhead_share": overhead / cpu_cli,
-        # the per-iteration part: the trial loop's wall (store) against the direct loop's wall
-        "loop_overhead_share": 1 - results["direct"]["loop_wall_s"] / results["cli"]["trial_loop_wall_s"],
+        "runs": {str(n): r for n, r in runs.items()},
+        "direct": long["direct"], "cli": long["cli"],
+        "overhead_cpu_s": long["overhead_cpu_s"],
+        "overhead_share": long["overhead_cpu_s"] / long["cli"]["process_cpu_s"],
+        "fixed_cpu_s": fixed, "per_iteration_cpu_s": per_iteration,
+        "per_iteration_share": None if per_iteration is None else per_iteration / iteration_cpu,
+        "paper_length_share": paper_share, "paper_iterations": paper_iterations,
+        # the loop alone by wall time: the trial's loop as the store records it against the direct one
+        "loop_overhead_share": 1 - long["direct"]["loop_wall_s"] / long["cli"]["trial_loop_wall_s"],
     }
 
 

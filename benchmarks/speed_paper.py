@@ -38,10 +38,10 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
     from qarl_bench.envs import load
     from qarl_bench.plugins.qarl import QARLAgent, QARLParams
 
-    episodes, horizon = (1, horizon or 200) if quick else (5, horizon or 500)
-    overrides = {**(dict(learning_starts=200, actor_starts=300) if quick else {}), **(overrides or {})}
-    buffer_size = buffer_size or (400 if quick else 5000)
-    # quick: two steady iterations; full: >= 50,000 seed-updates
+    episodes, horizon = (1, horizon or 150) if quick else (5, horizon or 500)
+    overrides = {**(dict(learning_starts=150, actor_starts=200) if quick else {}), **(overrides or {})}
+    buffer_size = buffer_size or (300 if quick else 5000)
+    # quick: one steady iteration; full: >= 50,000 seed-updates
     updates = updates or (0 if quick else 50_000)
     params = QARLParams(buffer_size=buffer_size, **overrides)
     make = partial(load, TASK, horizon=horizon)
@@ -71,7 +71,7 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
             steady["cpu"] += cpu
             steady["wall"] += wall
         it += 1
-        if it > STEADY_FROM + (1 if quick else 0) and after["updates"] * k >= updates:
+        if it > STEADY_FROM and after["updates"] * k >= updates:
             break
     full = series[STEADY_FROM - 1]  # buffers full from here on
     last = series[-1]

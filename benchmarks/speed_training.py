@@ -1,9 +1,9 @@
 """Training throughput on dm_control cheetah-run at one gradient step per env step: qarl-bench SAC and
 QARL (both players), and the peer, Stable-Baselines3's SAC, with the same settings.
 
-    python benchmarks/speed_training.py sac  [--quick] [k=8]
+    python benchmarks/speed_training.py side_by_side [--quick] [ks=[1,8]] [with_sb3=false]
+    python benchmarks/speed_training.py sac  [--quick] [k=8]      # one K alone
     python benchmarks/speed_training.py qarl [--quick] [k=8]
-    python benchmarks/speed_training.py sb3  [--quick]
 
 Settings of all three (SB3's defaults where it has them): 2 x 256 ReLU networks, Adam 3e-4, batch 256,
 tau 0.005, gamma 0.99, one gradient step per env step (``update_every`` 1), initial temperature 1.0
@@ -12,9 +12,10 @@ episodes, one torch thread. QARL: the adversary phase, then the protagonist phas
 iteration, each player learning from its 500th transition on; the adversary's temperature comes from
 the self-paced curriculum, the protagonist learns its own.
 
-The clock covers only steps at which the learner updates: the iterations after learning started
-(qarl-bench: whole ``train_iteration`` calls, everything the agent does; SB3: ``learn`` from step
-1,000 to its end). Figures are seed-steps per second: env steps summed over the K seeds.
+The clock covers only steps at which the learner updates, after learning started: whole
+``train_iteration`` calls (everything the agent does) and SB3's ``learn`` continued for one episode.
+``side_by_side`` alternates SB3 and qarl-bench SAC at each K in one process, window by window.
+Figures are seed-steps per second: env steps summed over the K seeds.
 """
 
 from __future__ import annotations
@@ -97,40 +98,67 @@ def qarl(quick: bool = False, k: int = 1, measured: int | None = None,
     return out
 
 
-def sb3(quick: bool = False, measured: int | None = None) -> dict:
-    sb3_module = require_sb3()
-    import torch
+def _sb3_model(horizon: int, learning_starts: int):
+    require_sb3()
     from stable_baselines3 import SAC
-    from stable_baselines3.common.callbacks import BaseCallback
 
     from qarl_bench.envs import load
     from qarl_bench.envs.views import ProtagonistView
 
-    horizon = 100 if quick else HORIZON
-    learning_starts = 200 if quick else SB3_LIKE["learning_starts"]
-    measured = measured or (200 if quick else 2000)
     env = ProtagonistView(load(TASK, horizon=horizon))
-    model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000,
-                learning_starts=learning_starts, batch_size=256, tau=0.005, gamma=0.99,
-                train_freq=1, gradient_steps=1, ent_coef="auto",
-                policy_kwargs=dict(net_arch=[256, 256]), device="cpu", seed=0, verbose=0)
+    return SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000,
+               learning_starts=learning_starts, batch_size=256, tau=0.005, gamma=0.99,
+               train_freq=1, gradient_steps=1, ent_coef="auto",
+               policy_kwargs=dict(net_arch=[256, 256]), device="cpu", seed=0, verbose=0)
 
-    class StartClock(BaseCallback):
-        clock: Clock | None = None
 
-        def _on_step(self) -> bool:
-            if self.num_timesteps == learning_starts:
-                self.clock = Clock().start()
-            return True
+def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: int | None = None,
+                 overrides: dict | None = None) -> dict:
+    """SB3 SAC and qarl-bench SAC at each K in one process, in interleaved windows of one episode
+    (500 env steps per seed), so that whatever load the machine carries falls on all alike; each
+    figure is the median over ``rounds`` windows."""
+    import statistics
 
-    callback = StartClock()
-    model.learn(learning_starts + measured, callback=callback)
-    cpu, wall = callback.clock.read()
-    return {"algorithm": "sb3-sac", "k": 1, "task": TASK, "horizon": horizon,
-            "env_steps_per_seed": measured, "cpu_s": cpu, "wall_s": wall,
-            "seed_steps_per_s": rates(measured, cpu, wall),
-            "stable_baselines3": sb3_module.__version__, "torch_threads": torch.get_num_threads()}
+    from qarl_bench.plugins.sac import SACAgent, SACAlgorithmParams
+
+    horizon = 100 if quick else HORIZON
+    settings = dict(SB3_LIKE)
+    if quick:
+        settings.update(learning_starts=200, actor_starts=200)
+    settings.update(overrides or {})
+    warm = -(-settings["learning_starts"] // horizon)  # untimed episodes before learning starts
+    rounds = rounds or (1 if quick else 3)
+    windows = {}
+    if with_sb3:
+        model = _sb3_model(horizon, settings["learning_starts"])
+        model.learn(warm * horizon)
+        windows["sb3 sac"] = (1, lambda: model.learn(horizon, reset_num_timesteps=False))
+    for k in ks:
+        agent = SACAgent(SACAlgorithmParams(**settings), _context(k, warm + rounds, 1, horizon))
+        for it in range(warm):
+            agent.train_iteration(it)
+        iterations = iter(range(warm, warm + rounds))
+        windows[f"sac K={k}"] = (k, lambda agent=agent, its=iterations: agent.train_iteration(next(its)))
+    figures: dict[str, dict[str, list[float]]] = {n: {"cpu": [], "wall": []} for n in windows}
+    for _ in range(rounds):
+        for name, (k, window) in windows.items():
+            clock = Clock().start()
+            window()
+            cpu, wall = clock.read()
+            for key, value in rates(k * horizon, cpu, wall).items():
+                figures[name][key].append(value)
+    out = {"task": TASK, "horizon": horizon, "rounds": rounds, "settings": settings}
+    for name, values in figures.items():
+        out[name] = {"seed_steps_per_s": {key: statistics.median(v) for key, v in values.items()},
+                     "windows_cpu": values["cpu"]}
+    if with_sb3:
+        import stable_baselines3
+        import torch
+
+        out["stable_baselines3"] = stable_baselines3.__version__
+        out["torch_threads"] = torch.get_num_threads()
+    return out
 
 
 if __name__ == "__main__":
-    worker_main({"sac": sac, "qarl": qarl, "sb3": sb3})
+    worker_main({"sac": sac, "qarl": qarl, "side_by_side": side_by_side})

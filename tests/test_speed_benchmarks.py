@@ -35,6 +35,14 @@ def test_training_clock_covers_only_learning_iterations():
     assert out["seed_steps_per_s"]["cpu"] > 0
 
 
+def test_side_by_side_alternates_one_episode_windows_per_learner():
+    out = speed_training.side_by_side(quick=True, ks=[1, 2], with_sb3=False, rounds=2,
+                                      overrides={**TINY, "learning_starts": 100, "actor_starts": 100})
+    assert set(out) >= {"sac K=1", "sac K=2"} and "sb3 sac" not in out
+    assert all(len(out[n]["windows_cpu"]) == 2 for n in ("sac K=1", "sac K=2"))
+    assert out["sac K=2"]["seed_steps_per_s"]["cpu"] > 0
+
+
 def test_qarl_training_counts_both_phases():
     out = speed_training.qarl(quick=True, k=1, overrides=TINY)
     assert out["env_steps_per_seed"] == 200  # adversary phase + protagonist phase
@@ -46,7 +54,7 @@ def test_paper_run_records_memory_every_iteration_and_stops_after_the_steady_par
                             overrides={**TINY, "learning_starts": 60, "actor_starts": 60})
     series = out["series"]
     assert [s["iteration"] for s in series] == list(range(out["iterations"]))
-    assert out["iterations"] == speed_paper.STEADY_FROM + 2
+    assert out["iterations"] == speed_paper.STEADY_FROM + 1
     assert all(s["rss_mib"] > 0 and s["peak_rss_mib"] >= s["rss_mib"] * 0.5 for s in series)
     assert out["seed_updates"] == series[-1]["updates"] > 0
     assert out["updates_after_full"] == series[-1]["updates"] - series[speed_paper.STEADY_FROM - 1]["updates"]
@@ -99,7 +107,7 @@ def test_report_judges_the_targets_from_the_figures():
     assert verdicts["QARL paper, K=8 >= 3x authors"] is False  # 200 / 89
     assert verdicts["QARL paper memory flat, K=1"] is True
     assert "framework overhead < 5%" not in verdicts  # not measured: no verdict at all
-    worse = _verdicts(_fake_results(sac8=110.0, growth=40.0))
+    worse = _verdicts(_fake_results(sac8=110.0, growth=400.0))  # 19 MiB after full: 3.8%
     assert worse["SAC K=8 >= 2x SB3 (fp32)"] is False
     assert worse["QARL paper memory flat, K=8"] is False
 
