@@ -58,7 +58,7 @@ def _eval_seeds(k: int, n: int, point: int) -> np.ndarray:
 def run_sac(args) -> None:
     from qarl_bench.plugins.sac import SACAgent, SACAlgorithmParams
 
-    settings = {**SB3_LIKE, **(QUICK if args.quick else {})}
+    settings = {**SB3_LIKE, **(QUICK if args.quick else {}), "precision": args.precision}
     params = SACAlgorithmParams(**settings)
     episodes = max(1, args.eval_every // args.horizon)
     iterations = max(1, args.steps // (episodes * args.horizon))
@@ -93,7 +93,7 @@ def run_adversarial(args) -> None:
     else:
         from qarl_bench.plugins.rarl import RARLAgent as Agent
         from qarl_bench.plugins.rarl import RARLParams as Params
-    settings = QUICK if args.quick else {}
+    settings = {**(QUICK if args.quick else {}), "precision": args.precision}
     params = Params(**settings)
     ctx = _context(args.seeds, args.iterations, args.episodes, args.horizon, args.device)
     agent = Agent(params, ctx)  # QARL builds its default curriculum, self-paced-gamma
@@ -152,6 +152,8 @@ def main(argv=None) -> None:
                         help="episode length (default: 1000 for sac, 500 for qarl/rarl)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                        help="sac/qarl/rarl: bf16 autocast in the updates (the learning check for bf16)")
     parser.add_argument("--k", type=int, nargs="+", default=[1, 4], help="updates: batch sizes")
     parser.add_argument("--seconds", type=float, default=4.0, help="updates: time per figure")
     parser.add_argument("--quick", action="store_true",

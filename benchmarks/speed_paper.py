@@ -10,8 +10,10 @@ authors' implementation, measured on this machine, trains at 89 env steps/s (58 
 
 Memory: the replay buffers hold ``buffer_size`` transitions per player and seed (default 5,000, not
 the paper's 10^6, so that they fill within the run: after iteration 1); the run goes on until
-``updates`` gradient steps summed over the seeds (K x the per-seed count), at least 50,000. Resident
-memory (RSS) and its high-water mark are read after every iteration. Throughput: seed-steps per second
+``updates`` gradient steps summed over the seeds (K x the per-seed count), at least 50,000, and at
+least ``min_iterations`` (12) iterations. Resident memory (RSS) and its high-water mark are read after
+every iteration; "flat" is judged on the second half of the iterations after the buffers filled (the
+first few after filling still grow by some MiB while the allocator's pools reach their working size). Throughput: seed-steps per second
 (env steps summed over the K seeds) over the iterations from 2 on, when both players learn every
 phase with full buffers.
 """
@@ -33,7 +35,8 @@ STEADY_FROM = 2  # the first iteration with both players learning all phase long
 
 def paper(quick: bool = False, k: int = 1, updates: int | None = None,
           buffer_size: int | None = None, max_iterations: int = 1000,
-          overrides: dict | None = None, horizon: int | None = None) -> dict:
+          overrides: dict | None = None, horizon: int | None = None,
+          min_iterations: int | None = None) -> dict:
     from qarl_bench.api import AgentContext, Budget
     from qarl_bench.envs import load
     from qarl_bench.plugins.qarl import QARLAgent, QARLParams
@@ -43,6 +46,9 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
     buffer_size = buffer_size or (300 if quick else 5000)
     # quick: one steady iteration; full: >= 50,000 seed-updates
     updates = updates or (0 if quick else 50_000)
+    # and at least this many iterations, so that K = 8 (50,000 seed-updates in 5 iterations) runs
+    # long enough after its buffers filled to tell a level from a slope
+    min_iterations = min_iterations or (STEADY_FROM + 1 if quick else 12)
     params = QARLParams(buffer_size=buffer_size, **overrides)
     make = partial(load, TASK, horizon=horizon)
     probe = make()
@@ -71,12 +77,17 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
             steady["cpu"] += cpu
             steady["wall"] += wall
         it += 1
-        if it > STEADY_FROM and after["updates"] * k >= updates:
+        if it > STEADY_FROM and it >= min_iterations and after["updates"] * k >= updates:
             break
     full = series[STEADY_FROM - 1]  # buffers full from here on
     last = series[-1]
     grew = (last["rss_mib"] - full["rss_mib"]) * 1024
     updates_after_full = last["updates"] - full["updates"]
+    # the second half of the run after the buffers filled: a level or a slope? (the first
+    # iterations after filling still grow while the allocator's pools reach their working size)
+    mid = series[(STEADY_FROM - 1 + len(series) - 1) // 2]
+    late = (last["rss_mib"] - mid["rss_mib"]) * 1024
+    late_updates = last["updates"] - mid["updates"]
     return {
         "k": k, "task": TASK, "iterations": it, "buffer_size": buffer_size,
         "episodes_per_phase": episodes, "horizon": horizon, "overrides": overrides,
@@ -90,6 +101,9 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
         "rss_growth_after_full_kib": grew,
         "rss_growth_kib_per_1000_updates": grew / max(updates_after_full, 1) * 1000,
         "updates_after_full": updates_after_full,
+        "rss_mid_mib": mid["rss_mib"], "mid_iteration": mid["iteration"],
+        "rss_late_growth_kib": late, "updates_late": late_updates,
+        "rss_late_growth_kib_per_1000_updates": late / max(late_updates, 1) * 1000,
         "series": series,
     }
 

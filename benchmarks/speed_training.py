@@ -1,7 +1,7 @@
 """Training throughput on dm_control cheetah-run at one gradient step per env step: qarl-bench SAC and
 QARL (both players), and the peer, Stable-Baselines3's SAC, with the same settings.
 
-    python benchmarks/speed_training.py side_by_side [--quick] [ks=[1,8]] [with_sb3=false]
+    python benchmarks/speed_training.py side_by_side [--quick] [ks=[1,8]] [bf16_ks=[8]] [with_sb3=false]
     python benchmarks/speed_training.py sac  [--quick] [k=8]      # one K alone
     python benchmarks/speed_training.py qarl [--quick] [k=8]
 
@@ -113,7 +113,7 @@ def _sb3_model(horizon: int, learning_starts: int):
 
 
 def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: int | None = None,
-                 overrides: dict | None = None) -> dict:
+                 overrides: dict | None = None, bf16_ks=()) -> dict:
     """SB3 SAC and qarl-bench SAC at each K in one process, in interleaved windows of one episode
     (500 env steps per seed), so that whatever load the machine carries falls on all alike; each
     figure is the median over ``rounds`` windows."""
@@ -133,12 +133,14 @@ def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: 
         model = _sb3_model(horizon, settings["learning_starts"])
         model.learn(warm * horizon)
         windows["sb3 sac"] = (1, lambda: model.learn(horizon, reset_num_timesteps=False))
-    for k in ks:
-        agent = SACAgent(SACAlgorithmParams(**settings), _context(k, warm + rounds, 1, horizon))
+    for k, precision in [(k, "fp32") for k in ks] + [(k, "bf16") for k in bf16_ks]:
+        params = SACAlgorithmParams(**settings, precision=precision)
+        agent = SACAgent(params, _context(k, warm + rounds, 1, horizon))
         for it in range(warm):
             agent.train_iteration(it)
         iterations = iter(range(warm, warm + rounds))
-        windows[f"sac K={k}"] = (k, lambda agent=agent, its=iterations: agent.train_iteration(next(its)))
+        name = f"sac K={k}" + (" bf16" if precision == "bf16" else "")
+        windows[name] = (k, lambda agent=agent, its=iterations: agent.train_iteration(next(its)))
     figures: dict[str, dict[str, list[float]]] = {n: {"cpu": [], "wall": []} for n in windows}
     for _ in range(rounds):
         for name, (k, window) in windows.items():

@@ -58,6 +58,9 @@ def test_paper_run_records_memory_every_iteration_and_stops_after_the_steady_par
     assert all(s["rss_mib"] > 0 and s["peak_rss_mib"] >= s["rss_mib"] * 0.5 for s in series)
     assert out["seed_updates"] == series[-1]["updates"] > 0
     assert out["updates_after_full"] == series[-1]["updates"] - series[speed_paper.STEADY_FROM - 1]["updates"]
+    mid = series[out["mid_iteration"]]
+    assert out["updates_late"] == series[-1]["updates"] - mid["updates"]
+    assert out["rss_late_growth_kib"] == (series[-1]["rss_mib"] - mid["rss_mib"]) * 1024
 
 
 def test_worker_prints_its_result_as_the_last_result_line():
@@ -83,12 +86,15 @@ def _fake_results(sac8=150.0, sb3=60.0, growth=0.0):
                 "rss_full_mib": 500, "rss_end_mib": 500, "peak_rss_mib": 510,
                 "rss_growth_after_full_kib": growth * 48, "rss_growth_kib_per_1000_updates": growth,
                 "updates_after_full": 48000,
+                "rss_mid_mib": 500, "mid_iteration": 16, "rss_late_growth_kib": growth * 24,
+                "updates_late": 24000, "rss_late_growth_kib_per_1000_updates": growth,
                 "series": [{"iteration": i, "rss_mib": 500} for i in range(31)]}
 
     return {
         "bare 2x256 fp32": bare({"1": 100.0, "4": 120.0, "8": 130.0}),
         "bare 2x256 bf16": bare({"1": 60.0, "8": 70.0}),
         "sb3 sac": train(sb3), "sac K=1": train(80.0), "sac K=8": train(sac8),
+        "sac K=8 bf16": train(170.0),
         "paper K=1": paper(180.0), "paper K=8": paper(200.0),
     }
 
@@ -106,8 +112,9 @@ def test_report_judges_the_targets_from_the_figures():
     assert verdicts["QARL paper, K=1 >= 1.5x authors"] is True  # 180 / 89
     assert verdicts["QARL paper, K=8 >= 3x authors"] is False  # 200 / 89
     assert verdicts["QARL paper memory flat, K=1"] is True
+    assert verdicts["SAC K=8 >= 3x SB3 with bf16"] is False  # 170 / 60
     assert "framework overhead < 5%" not in verdicts  # not measured: no verdict at all
-    worse = _verdicts(_fake_results(sac8=110.0, growth=400.0))  # 19 MiB after full: 3.8%
+    worse = _verdicts(_fake_results(sac8=110.0, growth=400.0))  # 9.4 MiB in the 2nd half: 1.9%
     assert worse["SAC K=8 >= 2x SB3 (fp32)"] is False
     assert worse["QARL paper memory flat, K=8"] is False
 
@@ -124,7 +131,7 @@ def test_report_marks_what_was_not_measured():
 def test_plan_picks_measurements_and_keeps_paper_runs_side_by_side():
     groups = bench_run.plan({"paper", "bare"})
     names = [[job.name for job in group] for group in groups]
-    assert names[-1] == ["paper K=1", "paper K=8"]
+    assert names[-1] == ["paper K=1", "paper K=8", "paper K=8 bf16"]
     assert all("sb3" not in n and "sac" not in n for group in names for n in group)
     job = groups[0][0]
     command = job.command(quick=True)
