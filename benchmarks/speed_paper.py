@@ -13,9 +13,9 @@ the paper's 10^6, so that they fill within the run: after iteration 1); the run 
 ``updates`` gradient steps summed over the seeds (K x the per-seed count), at least 50,000, and at
 least ``min_iterations`` (12) iterations. Resident memory (RSS) and its high-water mark are read after
 every iteration; "flat" is judged on the second half of the iterations after the buffers filled (the
-first few after filling still grow by some MiB while the allocator's pools reach their working size). Throughput: seed-steps per second
-(env steps summed over the K seeds) over the iterations from 2 on, when both players learn every
-phase with full buffers.
+first few after filling still grow by some MiB while the allocator's pools reach their working size).
+Throughput: seed-steps per second (env steps summed over the K seeds) over the iterations from 2 on,
+when both players learn every phase with full buffers.
 """
 
 from __future__ import annotations

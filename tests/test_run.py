@@ -104,23 +104,31 @@ def test_failing_trial_does_not_stop_the_others(tmp_path):
 
 
 def test_second_live_run_is_refused(tmp_path):
-    s = suite(tmp_path, iterations=40, horizon=100, seeds=1)
+    # A budget no test machine finishes in time, so the first run is surely alive when the second
+    # starts; it is stopped with Ctrl-C afterwards, which must leave the store intact too.
+    s = suite(tmp_path, iterations=100_000, horizon=100, seeds=1)
     env_ = env(tmp_path)
-    first = subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", "run", str(s), "--jobs", "1"],
-                             cwd=tmp_path, env=env_, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
+    first = subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", "run", str(s), "--jobs", "1",
+                              "--plain"], cwd=tmp_path, env=env_, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
     run = tmp_path / "runs" / "s-default"
-    deadline = time.time() + 60
-    while not (run / "results.sqlite").exists() and time.time() < deadline:
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (run / "results.sqlite").exists() and rows(run, "SELECT COUNT(*) FROM curves")[0][0] > 0:
+            break
         time.sleep(0.2)
-    time.sleep(1.0)
-    second = qarl(tmp_path, "run", str(s))
-    assert second.returncode == 2
-    assert "in use by a live run" in second.stderr and len(second.stderr.strip().splitlines()) == 1
-    out, err = first.communicate(timeout=300)
-    assert first.returncode == 0, err
+    try:
+        assert first.poll() is None, "the first run ended before the second could start"
+        second = qarl(tmp_path, "run", str(s))
+        assert second.returncode == 2
+        assert "in use by a live run" in second.stderr and len(second.stderr.strip().splitlines()) == 1
+    finally:
+        first.send_signal(signal.SIGINT)
+        out, err = first.communicate(timeout=120)
+    assert first.returncode == 130, err
     assert rows(run, "PRAGMA integrity_check") == [("ok",)]
-    assert rows(run, "SELECT status FROM trials") == [("done",)]
+    assert rows(run, "SELECT status FROM trials") == [("pending",)]
+    assert rows(run, "SELECT COUNT(*) FROM curves")[0][0] > 0  # what the first run stored is kept
 
 
 def test_interrupt_then_resume_matches_uninterrupted(tmp_path):
