@@ -66,6 +66,28 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def malloc_heap_mib() -> dict | None:
+    """glibc's own account of its heap, MiB: ``in_use`` (live allocations, mmapped blocks included)
+    and ``free`` (freed but kept in the heap); None where mallinfo2 is missing (not glibc >= 2.33).
+    RSS growth that shows up as ``free`` is memory the allocator keeps, not memory the program holds."""
+    import ctypes
+    import ctypes.util
+
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [(name, ctypes.c_size_t) for name in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+            "fordblks", "keepcost")]
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.mallinfo2.restype = MallInfo2
+    except (OSError, AttributeError):
+        return None
+    info = libc.mallinfo2()
+    return {"in_use": (info.uordblks + info.hblkhd) / 2**20, "free": info.fordblks / 2**20,
+            "arena": info.arena / 2**20, "mmapped": info.hblkhd / 2**20}
+
+
 def load_average() -> float:
     try:
         return os.getloadavg()[0]

@@ -26,7 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from speed_common import Clock, peak_rss_mib, rates, rss_mib, worker_main  # noqa: E402
+from speed_common import Clock, malloc_heap_mib, peak_rss_mib, rates, rss_mib, worker_main  # noqa: E402
 
 TASK = "cartpole-swingup"
 AUTHORS_STEPS_PER_S = 89.0
@@ -70,6 +70,7 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
         steps, grads = after["env_steps"] - before["env_steps"], after["updates"] - before["updates"]
         series.append({"iteration": it, "updates": after["updates"] * k, "cpu_s": cpu,
                        "wall_s": wall, "rss_mib": rss_mib(), "peak_rss_mib": peak_rss_mib(),
+                       "heap_mib": malloc_heap_mib(),
                        "seed_steps_per_s": k * steps / cpu})
         if it >= STEADY_FROM:
             steady["steps"] += k * steps
