@@ -199,7 +199,7 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
                 f"{r['rss_late_growth_kib']:+.0f} KiB over {r['updates_late']} seed-updates "
                 f"({r['rss_late_growth_kib_per_1000_updates']:+.2f} KiB per 1000)")
             series = r["series"]
-            full_heap, end_heap = series[min(1, len(series) - 1)].get("heap_mib"), series[-1].get("heap_mib")
+            full_heap, end_heap = r.get("heap_full_mib"), r.get("heap_end_mib")
             if full_heap and end_heap:
                 lines.append(
                     f"    malloc heap MiB, buffers full -> end: in use {full_heap['in_use']:.0f} -> "

@@ -11,9 +11,10 @@ authors' implementation, measured on this machine, trains at 89 env steps/s (58 
 Memory: the replay buffers hold ``buffer_size`` transitions per player and seed (default 5,000, not
 the paper's 10^6, so that they fill within the run: after iteration 1); the run goes on until
 ``updates`` gradient steps summed over the seeds (K x the per-seed count), at least 50,000, and at
-least ``min_iterations`` (12) iterations. Resident memory (RSS) and its high-water mark are read after
-every iteration; "flat" is judged on the second half of the iterations after the buffers filled (the
-first few after filling still grow by some MiB while the allocator's pools reach their working size).
+least ``min_iterations`` (12) iterations. Resident memory (RSS), its high-water mark and glibc's heap
+(in use, freed but kept) are read after every iteration; "flat" is judged on the second half of the
+iterations after the buffers filled (the first few after filling still grow by some MiB while the
+allocator's pools reach their working size).
 Throughput: seed-steps per second (env steps summed over the K seeds) over the iterations from 2 on,
 when both players learn every phase with full buffers.
 """
@@ -103,6 +104,7 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
         "rss_growth_kib_per_1000_updates": grew / max(updates_after_full, 1) * 1000,
         "updates_after_full": updates_after_full,
         "rss_mid_mib": mid["rss_mib"], "mid_iteration": mid["iteration"],
+        "heap_full_mib": full["heap_mib"], "heap_end_mib": last["heap_mib"],
         "rss_late_growth_kib": late, "updates_late": late_updates,
         "rss_late_growth_kib_per_1000_updates": late / max(late_updates, 1) * 1000,
         "series": series,

@@ -119,6 +119,18 @@ def test_report_judges_the_targets_from_the_figures():
     assert worse["QARL paper memory flat, K=8"] is False
 
 
+def test_framework_verdict_is_for_a_trial_of_the_papers_length_when_that_was_measured():
+    results = _fake_results()
+    fw = {"iterations": 3, "episodes_per_phase": 3, "overhead_cpu_s": 3.1, "overhead_share": 0.064,
+          "fixed_cpu_s": 3.3, "per_iteration_cpu_s": 0.0, "per_iteration_share": 0.0,
+          "paper_length_share": 0.001, "paper_iterations": 200,
+          "cli": {"process_cpu_s": 48.0, "trial_loop_wall_s": 42.5},
+          "direct": {"process_cpu_s": 44.9, "loop_wall_s": 42.2}}
+    assert _verdicts({**results, "framework": fw})["framework overhead < 5%"] is True
+    short = {**fw, "fixed_cpu_s": None, "per_iteration_cpu_s": None, "paper_length_share": None}
+    assert _verdicts({**results, "framework": short})["framework overhead < 5%"] is False  # 6.4%
+
+
 def test_report_marks_what_was_not_measured():
     results = _fake_results()
     del results["sb3 sac"]
