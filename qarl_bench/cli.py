@@ -180,6 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("absl").setLevel(logging.ERROR)
     args = _parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)  # `kill` stops as cleanly as Ctrl-C
+    # A shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: a run
+    # started with `&` or nohup must still stop cleanly on `kill -INT`.
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return COMMANDS[args.command](args)
     except SuiteError as exc:
@@ -200,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
 
 
 def _terminate(signum, frame) -> None:

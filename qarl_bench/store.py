@@ -71,6 +71,28 @@ class RunLock:
         self.release()
 
 
+def _create_atomically(path: Path) -> None:
+    """Write an empty store with all its tables beside ``path``, then link it into place, so that a
+    reader never sees the file without its tables; a store that appeared meanwhile is kept."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.new")
+    tmp.unlink(missing_ok=True)
+    db = sqlite3.connect(tmp)
+    try:
+        with db:
+            db.executescript(SCHEMA)
+    finally:
+        db.close()
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        pass
+    except OSError:  # a file system without hard links
+        if not path.exists():
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 class Store:
     def __init__(self, path: Path, readonly: bool = False):
         self.path = Path(path)
@@ -80,11 +102,13 @@ class Store:
             self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True)
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            if not self.path.exists():
+                _create_atomically(self.path)
             self.db = sqlite3.connect(self.path, timeout=30)
             self.db.execute("PRAGMA journal_mode=WAL")
             self.db.execute("PRAGMA synchronous=NORMAL")
             with self.db:
-                self.db.executescript(SCHEMA)
+                self.db.executescript(SCHEMA)  # a store of an older version gains new tables
         self.db.row_factory = sqlite3.Row
 
     def close(self) -> None:

@@ -31,6 +31,25 @@ PLUGIN = textwrap.dedent('''
 ''')
 
 
+def wait_until(condition, what: str, timeout: float = 240.0) -> None:
+    """Poll a condition on a live run (a store being written by another process) until it holds."""
+    deadline = time.monotonic() + timeout
+    while not _holds(condition):
+        assert time.monotonic() < deadline, f"timed out after {timeout:.0f} s waiting for {what}"
+        time.sleep(0.1)
+
+
+def _holds(condition) -> bool:
+    try:
+        return bool(condition())
+    except (sqlite3.OperationalError, OSError):  # a writer holds a lock; a process just exited
+        return False
+
+
+def curve_rows(run: Path) -> int:
+    return rows(run, "SELECT COUNT(*) FROM curves")[0][0] if (run / "results.sqlite").exists() else 0
+
+
 def suite(tmp_path: Path, algorithms="[random]", iterations=3, horizon=40, seeds=2) -> Path:
     path = tmp_path / "s.yaml"
     path.write_text(textwrap.dedent(f"""
@@ -112,11 +131,7 @@ def test_second_live_run_is_refused(tmp_path):
                               "--plain"], cwd=tmp_path, env=env_, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
     run = tmp_path / "runs" / "s-default"
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        if (run / "results.sqlite").exists() and rows(run, "SELECT COUNT(*) FROM curves")[0][0] > 0:
-            break
-        time.sleep(0.2)
+    wait_until(lambda: curve_rows(run) > 0, "the first run's first curve rows")
     try:
         assert first.poll() is None, "the first run ended before the second could start"
         second = qarl(tmp_path, "run", str(s))
@@ -143,11 +158,7 @@ def test_interrupt_then_resume_matches_uninterrupted(tmp_path):
                             cwd=interrupted, env=env(interrupted), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     run = interrupted / "runs" / "s-default"
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        if (run / "results.sqlite").exists() and rows(run, "SELECT COUNT(*) FROM curves")[0][0] > 20:
-            break
-        time.sleep(0.2)
+    wait_until(lambda: curve_rows(run) > 20, "20 curve rows")
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=120)
     assert proc.returncode == 130
@@ -203,20 +214,15 @@ def test_killed_driver_leaves_no_worker_behind(tmp_path):
                             cwd=tmp_path, env=env(tmp_path), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     run = tmp_path / "runs" / "s-default"
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        if (run / "results.sqlite").exists() and rows(run, "SELECT COUNT(*) FROM curves")[0][0]:
-            break
-        time.sleep(0.2)
+    wait_until(lambda: curve_rows(run) > 0, "the first curve rows")
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True)
     workers = [int(p) for p in children.stdout.split()]
     assert workers
     proc.kill()  # SIGKILL: no chance to clean up
     proc.communicate(timeout=30)
-    deadline = time.time() + 30
-    alive = workers
-    while alive and time.time() < deadline:
-        time.sleep(0.5)
-        alive = [p for p in workers if Path(f"/proc/{p}").exists()
-                 and "zombie" not in Path(f"/proc/{p}/status").read_text().lower()]
-    assert not alive
+
+    def alive() -> list[int]:
+        return [p for p in workers if Path(f"/proc/{p}").exists()
+                and "zombie" not in Path(f"/proc/{p}/status").read_text().lower()]
+
+    wait_until(lambda: not alive(), "the workers of the killed driver to exit", timeout=60)
