@@ -31,7 +31,7 @@ import torch  # noqa: E402
 from qarl_bench.api import AgentContext, Budget, CurriculumContext  # noqa: E402
 from qarl_bench.envs import load  # noqa: E402
 from qarl_bench.registry import default_registry  # noqa: E402
-from qarl_bench.rollout import run_episodes  # noqa: E402
+from qarl_bench.run.rollout import run_episodes  # noqa: E402
 
 TASK = "cartpole-swingup"
 BASELINES = ("force-curriculum", "mixedne-ld", "cat")

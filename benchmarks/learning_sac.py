@@ -33,7 +33,7 @@ import torch  # noqa: E402
 
 from qarl_bench.api import AgentContext, Budget  # noqa: E402
 from qarl_bench.envs import load  # noqa: E402
-from qarl_bench.rollout import run_episodes  # noqa: E402
+from qarl_bench.run.rollout import run_episodes  # noqa: E402
 
 TASK = "cartpole-swingup"
 SB3_LIKE = dict(hidden=(256, 256), actor_lr=3e-4, critic_lr=3e-4, temperature_lr=3e-4,
@@ -56,7 +56,7 @@ def _eval_seeds(k: int, n: int, point: int) -> np.ndarray:
 
 
 def run_sac(args) -> None:
-    from qarl_bench.plugins.sac import SACAgent, SACAlgorithmParams
+    from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
 
     settings = {**SB3_LIKE, **(QUICK if args.quick else {}), "precision": args.precision}
     params = SACAlgorithmParams(**settings)
@@ -88,11 +88,11 @@ def run_sac(args) -> None:
 
 def run_adversarial(args) -> None:
     if args.algorithm == "qarl":
-        from qarl_bench.plugins.qarl import QARLAgent as Agent
-        from qarl_bench.plugins.qarl import QARLParams as Params
+        from qarl_bench.builtins.qarl import QARLAgent as Agent
+        from qarl_bench.builtins.qarl import QARLParams as Params
     else:
-        from qarl_bench.plugins.rarl import RARLAgent as Agent
-        from qarl_bench.plugins.rarl import RARLParams as Params
+        from qarl_bench.builtins.rarl import RARLAgent as Agent
+        from qarl_bench.builtins.rarl import RARLParams as Params
     settings = {**(QUICK if args.quick else {}), "precision": args.precision}
     params = Params(**settings)
     ctx = _context(args.seeds, args.iterations, args.episodes, args.horizon, args.device)

@@ -61,9 +61,9 @@ def suite_text(iterations: int, episodes: int) -> str:
 def direct(quick: bool = False, suite: str = "", iterations: int = 1) -> dict:
     import numpy as np
 
-    from qarl_bench.resolve import resolve_file
-    from qarl_bench.rollout import run_episodes
-    from qarl_bench.runner import build_agent
+    from qarl_bench.run.rollout import run_episodes
+    from qarl_bench.run.worker import build_agent
+    from qarl_bench.suite.resolve import resolve_file
 
     total = Clock().start()
     trials = list(resolve_file(suite).trials)
@@ -164,7 +164,7 @@ def curriculum(quick: bool = False, iterations: int | None = None) -> dict:
     import numpy as np
 
     from qarl_bench.api import CurriculumContext
-    from qarl_bench.curricula import SelfPacedGamma, SelfPacedGammaParams
+    from qarl_bench.builtins.curricula import SelfPacedGamma, SelfPacedGammaParams
 
     iterations = iterations or (9 if quick else 60)
     teacher = SelfPacedGamma(SelfPacedGammaParams(), CurriculumContext(200, 5, 0.99, 500))

@@ -66,7 +66,7 @@ def _timed_iterations(agent, warmup: int, measured: int) -> dict:
 
 def sac(quick: bool = False, k: int = 1, measured: int | None = None,
         overrides: dict | None = None) -> dict:
-    from qarl_bench.plugins.sac import SACAgent, SACAlgorithmParams
+    from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
 
     settings = dict(SB3_LIKE)
     horizon = HORIZON
@@ -84,7 +84,7 @@ def sac(quick: bool = False, k: int = 1, measured: int | None = None,
 
 def qarl(quick: bool = False, k: int = 1, measured: int | None = None,
          overrides: dict | None = None) -> dict:
-    from qarl_bench.plugins.qarl import QARLAgent, QARLParams
+    from qarl_bench.builtins.qarl import QARLAgent, QARLParams
 
     settings = dict(SB3_LIKE)
     horizon = 100 if quick else HORIZON
@@ -119,7 +119,7 @@ def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: 
     figure is the median over ``rounds`` windows."""
     import statistics
 
-    from qarl_bench.plugins.sac import SACAgent, SACAlgorithmParams
+    from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
 
     horizon = 100 if quick else HORIZON
     settings = dict(SB3_LIKE)

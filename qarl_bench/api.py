@@ -336,4 +336,4 @@ class ReporterComponent:
 class ExecutorComponent:
     name: str
     description: str
-    make: Callable[..., Any]  # make(jobs: int) -> Executor (see qarl_bench.executor)
+    make: Callable[..., Any]  # make(jobs: int) -> Executor (see qarl_bench.run.executor)

@@ -68,7 +68,7 @@ def _positive(text: str) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from qarl_bench.resolve import resolve_file
+    from qarl_bench.suite.resolve import resolve_file
 
     problems = []
     for suite in args.suites:
@@ -95,7 +95,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from qarl_bench.resolve import resolve_file
+    from qarl_bench.suite.resolve import resolve_file
 
     plan = resolve_file(args.suite, args.profile)
     table = Table(title=f"{plan.suite} / {plan.profile}")
@@ -115,8 +115,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from qarl_bench.driver import run_plan
-    from qarl_bench.resolve import resolve_file
+    from qarl_bench.run.driver import run_plan
+    from qarl_bench.suite.resolve import resolve_file
 
     plan = resolve_file(args.suite, args.profile)
     out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"

@@ -31,19 +31,19 @@ from qarl_bench.api import (
 from qarl_bench.errors import UserError
 
 BUILTINS = (
-    "qarl_bench.plugins.random_agent",
-    "qarl_bench.plugins.environments",
-    "qarl_bench.plugins.sac",
-    "qarl_bench.plugins.rarl",
-    "qarl_bench.plugins.qarl",
-    "qarl_bench.plugins.force_curriculum",
-    "qarl_bench.plugins.mixedne_ld",
-    "qarl_bench.plugins.cat",
-    "qarl_bench.plugins.curricula",
-    "qarl_bench.plugins.metrics",
-    "qarl_bench.plugins.reporters",
-    "qarl_bench.plugins.tensorboard",
-    "qarl_bench.plugins.executors",
+    "qarl_bench.builtins.random_agent",
+    "qarl_bench.builtins.environments",
+    "qarl_bench.builtins.sac",
+    "qarl_bench.builtins.rarl",
+    "qarl_bench.builtins.qarl",
+    "qarl_bench.builtins.force_curriculum",
+    "qarl_bench.builtins.mixedne_ld",
+    "qarl_bench.builtins.cat",
+    "qarl_bench.builtins.curricula",
+    "qarl_bench.builtins.metrics",
+    "qarl_bench.builtins.reporters",
+    "qarl_bench.builtins.tensorboard",
+    "qarl_bench.builtins.executors",
 )
 ENTRY_POINT_GROUP = "qarl_bench"
 KINDS = ("algorithm", "environment", "curriculum", "metric", "reporter", "executor")

@@ -19,7 +19,7 @@ EVERY_HOOK = textwrap.dedent('''
     import numpy as np
     from qarl_bench import api
     from qarl_bench.hookspecs import hookimpl
-    from qarl_bench.plugins.random_agent import RandomAgent, RandomParams
+    from qarl_bench.builtins.random_agent import RandomAgent, RandomParams
 
 
     @hookimpl
@@ -91,7 +91,7 @@ def test_duplicate_name_names_both_sources(tmp_path, monkeypatch):
     folder = local_plugins(tmp_path, monkeypatch, dup=dup)
     with pytest.raises(UserError) as err:
         build_registry()
-    assert "qarl_bench.plugins.random_agent" in str(err.value)
+    assert "qarl_bench.builtins.random_agent" in str(err.value)
     assert str(folder / "dup.py") in str(err.value) or "dup.py" in str(err.value)
 
 
@@ -116,7 +116,7 @@ def test_plugin_that_fails_to_import_is_named(tmp_path, monkeypatch):
 def test_plugins_command_lists_kind_name_source(capsys):
     assert main(["plugins"]) == 0
     out = capsys.readouterr().out
-    for text in ("algorithm", "random", "qarl_bench.plugins.random_agent", "executor", "local"):
+    for text in ("algorithm", "random", "qarl_bench.builtins.random_agent", "executor", "local"):
         assert text in out
 
 
@@ -129,8 +129,9 @@ def test_worked_example_plugin(monkeypatch):
 
 
 def test_suite_reference_is_current(monkeypatch):
-    from qarl_bench.docs import render
+    from qarl_bench.suite.reference import render
 
     monkeypatch.chdir(ROOT)
     committed = (ROOT / "docs" / "suite-reference.md").read_text()
-    assert committed == render(build_registry()), "run: python -m qarl_bench.docs > docs/suite-reference.md"
+    assert committed == render(build_registry()), (
+        "run: python -m qarl_bench.suite.reference > docs/suite-reference.md")

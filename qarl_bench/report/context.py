@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from qarl_bench import aggregate
 from qarl_bench.api import MetricComponent
+from qarl_bench.report import aggregate
 from qarl_bench.report.config import ReportConfig
 from qarl_bench.report.data import ReportData
 

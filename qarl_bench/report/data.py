@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from qarl_bench.errors import UserError
-from qarl_bench.evaluation import KINDS
+from qarl_bench.run.evaluation import KINDS
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from collections import Counter
 
 import numpy as np
 
-from qarl_bench import aggregate
+from qarl_bench.report import aggregate
 from qarl_bench.report.context import ReportContext, Section, Table
 from qarl_bench.report.measures import (
     Measure,

@@ -15,7 +15,7 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure as MplFigure
 
-from qarl_bench import aggregate
+from qarl_bench.report import aggregate
 from qarl_bench.report.context import Figure, ReportContext
 from qarl_bench.report.measures import comparison_measures
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qarl_bench import aggregate
+from qarl_bench.report import aggregate
 from qarl_bench.report.data import ReportData, TrialRecord
 
 

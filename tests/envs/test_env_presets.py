@@ -5,8 +5,8 @@ import pytest
 
 from qarl_bench import envs
 from qarl_bench.api import EnvironmentDecl
+from qarl_bench.builtins import environments as plugin
 from qarl_bench.envs.components import environment_components
-from qarl_bench.plugins import environments as plugin
 from qarl_bench.registry import Registry
 
 PRESETS = [c for c in environment_components() if c.name not in ("dm_control", "gymnasium")]

@@ -130,7 +130,7 @@ def make_store():
 
 @pytest.fixture(scope="session")
 def registry():
-    from qarl_bench.plugins import metrics, reporters
+    from qarl_bench.builtins import metrics, reporters
     from qarl_bench.registry import Registry
 
     reg = Registry()

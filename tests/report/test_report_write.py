@@ -228,7 +228,7 @@ def test_a_store_written_by_the_run_store_module(tmp_path, registry):
     store_module = pytest.importorskip("qarl_bench.store")
     from types import SimpleNamespace
 
-    from qarl_bench.evaluation import EvalRow
+    from qarl_bench.run.evaluation import EvalRow
 
     store = store_module.Store(tmp_path / "run" / "results.sqlite")
     trials = [SimpleNamespace(id=f"t{s}", suite="s", profile="p", env_id="cartpole-swingup",
@@ -249,7 +249,7 @@ def test_a_store_written_by_the_run_store_module(tmp_path, registry):
 
 
 def test_numbers_keep_their_significant_digits():
-    from qarl_bench.aggregate import Interval
+    from qarl_bench.report.aggregate import Interval
     from qarl_bench.report.document import fmt
 
     assert fmt(Interval(250.04, 240.0, 260.0, 3, 1)) == "250.0 [240.0, 260.0]"

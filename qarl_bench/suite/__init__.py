@@ -1,0 +1,1 @@
+"""Reading a suite: YAML with locations -> validated Suite -> resolved components -> frozen trials."""

@@ -1,0 +1,92 @@
+"""Generate docs/suite-reference.md from the models (``python -m qarl_bench.suite.reference``).
+
+Defaults and descriptions live once, in the pydantic models; this page is only their rendering, and a
+test fails when the committed page differs from what the models say.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from typing import Any
+
+from pydantic import BaseModel
+from pydantic_core import PydanticUndefined
+
+from qarl_bench.api import AdversaryDecl, PerturbationDecl
+from qarl_bench.registry import Registry, default_registry
+from qarl_bench.suite.schema import AlgorithmEntry, BudgetConfig, CurriculumEntry, EnvironmentEntry, Suite
+
+
+def _type(annotation: Any) -> str:
+    text = getattr(annotation, "__name__", None) if isinstance(annotation, type) else None
+    text = text or str(annotation)
+    for noise in ("typing.", "qarl_bench.api.", "qarl_bench.suite.schema.", "qarl_bench.run.evaluation.",
+                  "annotated_types.", "pydantic.types."):
+        text = text.replace(noise, "")
+    text = re.sub(r"Annotated\[(\w+), Gt\(gt=([\d.]+)\)\]", r"\1 > \2", text)
+    text = re.sub(r"Annotated\[(\w+), Ge\(ge=([\d.]+)\)\]", r"\1 >= \2", text)
+    text = text.replace("NoneType", "None")
+    return text.replace("|", "\\|")
+
+
+def _default(field: Any) -> str:
+    if field.default_factory is not None:
+        value = field.default_factory()
+    elif field.default is PydanticUndefined:
+        return "required"
+    else:
+        value = field.default
+    if isinstance(value, BaseModel):
+        return "see below"
+    return f"`{value!r}`" if value not in ({}, []) else "empty"
+
+
+def model_table(model: type[BaseModel]) -> list[str]:
+    lines = ["| key | type | default | meaning |", "|---|---|---|---|"]
+    for name, field in model.model_fields.items():
+        meaning = (field.description or "").replace("|", "\\|").replace("\n", " ")
+        lines.append(f"| `{name}` | {_type(field.annotation)} | {_default(field)} | {meaning} |")
+    return lines
+
+
+def render(registry: Registry) -> str:
+    from qarl_bench.report import ReportConfig
+    from qarl_bench.run.evaluation import BestResponseConfig, EvaluationConfig
+
+    out = ["# Suite reference", "",
+           "Generated from the models by `python -m qarl_bench.suite.reference`; do not edit by hand.", ""]
+    sections: list[tuple[str, type[BaseModel]]] = [
+        ("Top level", Suite), ("budget", BudgetConfig), ("environments: entry", EnvironmentEntry),
+        ("adversary", AdversaryDecl), ("robustness: entry", PerturbationDecl),
+        ("algorithms: entry", AlgorithmEntry), ("curriculum", CurriculumEntry),
+        ("evaluation", EvaluationConfig), ("evaluation.best_response", BestResponseConfig),
+        ("report", ReportConfig),
+    ]
+    for title, model in sections:
+        out += [f"## {title}", ""]
+        if model.__doc__:
+            out += [" ".join(model.__doc__.split()), ""]
+        out += model_table(model) + [""]
+    for kind, title in (("algorithm", "Algorithms"), ("curriculum", "Curricula")):
+        out += [f"## {title} (`params:`)", ""]
+        for name in registry.names(kind):
+            component = registry.get(kind, name)
+            out += [f"### `{name}`", "", component.description, ""]
+            if component.params.model_fields:
+                out += model_table(component.params) + [""]
+            else:
+                out += ["No parameters.", ""]
+    out += ["## Environments", "", "| name | description |", "|---|---|"]
+    for name in registry.names("environment"):
+        out.append(f"| `{name}` | {registry.get('environment', name).description} |")
+    out.append("")
+    return "\n".join(out)
+
+
+def main() -> None:
+    sys.stdout.write(render(default_registry()))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,236 @@
+"""The suite file's schema (pydantic v2, unknown keys are errors) and profile overrides.
+
+The component-specific blocks (an algorithm's ``params``, a curriculum's parameters, an environment's
+adversary and robustness, ``evaluation`` and ``report``) are validated by the models their owners declare,
+at resolve time, with their locations kept.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from typing import Any, Literal
+
+from pydantic import Field, NonNegativeInt, PositiveInt, field_validator, model_validator
+
+from qarl_bench.api import Params
+from qarl_bench.suite.loader import Located
+
+NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+
+
+class BudgetConfig(Params):
+    iterations: PositiveInt = Field(200, description="training iterations per trial")
+    episodes_per_phase: PositiveInt = Field(
+        5, description="episodes per phase (QARL/RARL: 2 phases per iteration, one per player)"
+    )
+    horizon: PositiveInt = Field(500, description="control steps per episode")
+    checkpoint_every: PositiveInt = Field(
+        5, description="iterations between checkpoints (an interrupted trial resumes from the last)"
+    )
+
+
+class CurriculumEntry(Params):
+    """``{name: self-paced-gamma, epsilon: 0.5}``: parameters inline or under ``params:``."""
+
+    name: str = Field(description="a registered curriculum")
+    label: str | None = Field(None, description="the name tables use (default: the name)")
+    params: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _inline_params(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            inline = {k: v for k, v in data.items() if k not in ("name", "label", "params")}
+            if inline:
+                data = {k: v for k, v in data.items() if k in ("name", "label", "params")}
+                data["params"] = {**inline, **data.get("params", {})}
+        return data
+
+
+CurriculumRef = str | CurriculumEntry
+
+
+class AlgorithmEntry(Params):
+    name: str = Field(description="a registered algorithm")
+    label: str | None = Field(None, description="the name tables use (default: name[curriculum])")
+    params: dict[str, Any] = Field(default_factory=dict, description="validated by the algorithm")
+    curriculum: CurriculumRef | list[CurriculumRef] | None = Field(
+        None, description="one curriculum, or a list (one variant each), by name or label"
+    )
+    environments: list[str] | None = Field(
+        None, description="only these environment ids (e.g. a task-specific threshold); default all"
+    )
+
+
+class EnvironmentEntry(Params):
+    """Exactly one of preset / dm_control / gymnasium / component names the environment."""
+
+    preset: str | None = Field(None, description="a registered preset, e.g. cheetah-run")
+    dm_control: str | None = Field(None, description="a dm_control suite task, 'domain/task'")
+    gymnasium: str | None = Field(None, description="a gymnasium MuJoCo id, e.g. HalfCheetah-v5")
+    component: str | None = Field(None, description="another registered environment component")
+    task: str | None = Field(None, description="the component's task (with component:)")
+    id: str | None = Field(None, description="the name tables use (default: from the preset/task)")
+    adversary: dict[str, Any] | None | Literal[False] = Field(
+        None, description="{bodies: {body: [axes]}, bound: N}; false removes a preset's adversary"
+    )
+    robustness: dict[str, Any] | None = Field(None, description="name -> perturbation declaration")
+    horizon: PositiveInt | None = Field(None, description="control steps per episode (default: budget)")
+    gamma: float | None = Field(None, gt=0, le=1, description="discount (default 0.99)")
+    options: dict[str, Any] | None = Field(None, description="component-specific settings")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> EnvironmentEntry:
+        given = [k for k in ("preset", "dm_control", "gymnasium", "component") if getattr(self, k)]
+        if len(given) != 1:
+            raise ValueError(
+                "an environment needs exactly one of preset, dm_control, gymnasium, component"
+                + (f" (got {', '.join(given)})" if given else "")
+            )
+        return self
+
+
+class MatrixFilter(Params):
+    environment: str | list[str] | None = None
+    algorithm: str | list[str] | None = None
+    seed: int | list[int] | None = None
+
+
+class Suite(Params):
+    name: str = Field(description="the suite's name; the default run folder is runs/<name>-<profile>")
+    description: str = Field("", description="one line for the report")
+    seeds: PositiveInt | list[NonNegativeInt] = Field(
+        5, description="a count (seeds 0..n-1) or an explicit list"
+    )
+    budget: BudgetConfig = Field(default_factory=BudgetConfig)
+    device: str = Field("cpu", description="torch device for training: cpu, cuda, cuda:1, ...")
+    precision: Literal["fp32", "bf16"] = Field("fp32", description="bf16: autocast in the updates")
+    seed_batch: PositiveInt | Literal["auto"] = Field(
+        "auto", description="seeds trained together in one process with stacked networks"
+    )
+    environments: list[Any] = Field(min_length=1, description="presets or declared environments")
+    algorithms: list[Any] = Field(min_length=1, description="algorithm names or entries")
+    curricula: dict[str, CurriculumEntry] = Field(
+        default_factory=dict, description="named curricula that algorithms refer to by label"
+    )
+    evaluation: dict[str, Any] = Field(default_factory=dict, description="see the evaluation block")
+    report: dict[str, Any] = Field(default_factory=dict, description="see the report block")
+    include: list[MatrixFilter] = Field(
+        default_factory=list, description="keep only trials matching one {environment, algorithm, seed}"
+    )
+    exclude: list[MatrixFilter] = Field(
+        default_factory=list, description="drop trials matching one {environment, algorithm, seed}"
+    )
+    profiles: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="named overrides of any top-level key, chosen by --profile"
+    )
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not NAME.match(v):
+            raise ValueError("use letters, digits, '_', '-' and '.' (it names a folder)")
+        return v
+
+    @field_validator("seeds")
+    @classmethod
+    def _unique_seeds(cls, v: Any) -> Any:
+        if isinstance(v, list):
+            if not v:
+                raise ValueError("at least one seed is needed")
+            if len(set(v)) != len(v):
+                raise ValueError("seeds must be unique")
+        return v
+
+    def seed_list(self) -> list[int]:
+        return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+# --------------------------------------------------------------------------------------------------
+# Profiles
+# --------------------------------------------------------------------------------------------------
+
+DEFAULT_PROFILE = "default"
+
+
+def environment_id(entry: Any) -> str | None:
+    """The id a raw environment entry will have (used by profiles to refer to base entries)."""
+    if isinstance(entry, str):
+        return entry
+    if not isinstance(entry, dict):
+        return None
+    if entry.get("id"):
+        return str(entry["id"])
+    if entry.get("preset"):
+        return str(entry["preset"])
+    if entry.get("dm_control"):
+        return str(entry["dm_control"]).replace("/", "-")
+    if entry.get("gymnasium"):
+        return str(entry["gymnasium"])
+    if entry.get("component"):
+        task = entry.get("task")
+        return f"{entry['component']}-{task}" if task else str(entry["component"])
+    return None
+
+
+def algorithm_id(entry: Any) -> str | None:
+    if isinstance(entry, str):
+        return entry
+    if isinstance(entry, dict):
+        return entry.get("label") or entry.get("name")
+    return None
+
+
+def apply_profile(doc: Located, profile: str | None) -> Located:
+    """The document with a profile's overrides merged in (dicts merge, lists replace).
+
+    In a profile's ``environments`` / ``algorithms`` lists, a plain string naming an entry of the base
+    list refers to that entry (with its settings), so ``environments: [cartpole-swingup]`` selects.
+    Positions follow the values: an overridden value points into the profile.
+    """
+    if profile in (None, DEFAULT_PROFILE):
+        return doc
+    out = Located(doc.file, copy.deepcopy(doc.data), dict(doc.positions), dict(doc.key_positions))
+    overrides = doc.data.get("profiles", {}).get(profile)
+    base_prefix: tuple[str | int, ...] = ("profiles", profile)
+
+    def move(src: tuple, dst: tuple) -> None:
+        """Positions under ``dst`` now come from ``src`` in the original document."""
+        for table_src, table_dst in ((doc.positions, out.positions),
+                                     (doc.key_positions, out.key_positions)):
+            for p in [p for p in table_dst if p[: len(dst)] == dst]:
+                del table_dst[p]
+            for p, pos in table_src.items():
+                if p[: len(src)] == src:
+                    table_dst[dst + p[len(src):]] = pos
+
+    def merge(target: dict, over: dict, src: tuple, dst: tuple) -> None:
+        for key, value in over.items():
+            if isinstance(value, dict) and isinstance(target.get(key), dict):
+                merge(target[key], value, src + (key,), dst + (key,))
+                continue
+            if key in ("environments", "algorithms") and dst == () and isinstance(value, list):
+                value = resolve_refs(key, value, src + (key,))
+                target[key] = value
+                continue
+            target[key] = copy.deepcopy(value)
+            move(src + (key,), dst + (key,))
+
+    def resolve_refs(key: str, items: list, src: tuple) -> list:
+        ident = environment_id if key == "environments" else algorithm_id
+        base = {ident(e): (i, e) for i, e in enumerate(doc.data.get(key, []))}
+        result = []
+        move(src, (key,))
+        for j, item in enumerate(items):
+            if isinstance(item, str) and item in base:
+                i, entry = base[item]
+                result.append(copy.deepcopy(entry))
+                move((key, i), (key, j))
+            else:
+                result.append(copy.deepcopy(item))
+        return result
+
+    if isinstance(overrides, dict):
+        merge(out.data, overrides, base_prefix, ())
+    return out

@@ -1,0 +1,146 @@
+"""Aggregate statistics on matrices small enough to compute by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qarl_bench.registry import Registry
+from qarl_bench.report import aggregate as agg
+
+nan = np.nan
+
+
+def test_point_metrics_by_hand():
+    x = np.array([1.0, 2.0, 3.0, 4.0, 100.0, 7.0, 8.0, 9.0])
+    assert agg.mean(x) == pytest.approx(134 / 8)
+    assert agg.median(x) == pytest.approx(5.5)
+    # 8 values: trim 2 from each end -> mean of 3, 4, 7, 8
+    assert agg.iqm(x) == pytest.approx(5.5)
+    assert agg.iqm(np.array([1.0, 2.0, 30.0])) == pytest.approx(11.0)  # < 4 values: plain mean
+    assert isinstance(agg.iqm(x), float) and isinstance(agg.mean(x), float)
+
+
+def test_missing_scores_are_left_out_not_zero():
+    x = np.array([[2.0, 4.0, nan, 6.0], [nan, nan, nan, nan]])
+    np.testing.assert_allclose(agg.mean(x), [4.0, nan])
+    np.testing.assert_allclose(agg.median(x), [4.0, nan])
+    np.testing.assert_allclose(agg.iqm(x), [4.0, nan])
+
+
+def test_metrics_reduce_the_last_axis():
+    x = np.arange(24.0).reshape(2, 3, 4)
+    assert agg.iqm(x).shape == agg.mean(x).shape == agg.median(x).shape == (2, 3)
+    np.testing.assert_allclose(agg.iqm(x), x[..., 1:3].mean(axis=-1))
+
+
+def test_interval_pools_tasks_and_ignores_missing():
+    scores = np.array([[1.0, 10.0], [2.0, nan], [3.0, 30.0]])
+    iv = agg.interval(scores, agg.mean, reps=200)
+    assert iv.estimate == pytest.approx((1 + 2 + 3 + 10 + 30) / 5)
+    assert (iv.n, iv.n_tasks) == (5, 2)
+    assert iv.low <= iv.estimate <= iv.high
+
+
+def test_bootstrap_is_stratified_by_task():
+    # Every replicate draws 2 scores from task 0 (all 0) and 2 from task 1 (all 10): the pooled mean
+    # is exactly 5 in each replicate. An unstratified bootstrap would spread over [0, 10].
+    scores = np.array([[0.0, 10.0], [0.0, 10.0]])
+    iv = agg.interval(scores, agg.mean, reps=500, rng=np.random.default_rng(1))
+    assert (iv.low, iv.estimate, iv.high) == (5.0, 5.0, 5.0)
+
+
+def test_bootstrap_interval_matches_a_loop_and_is_reproducible():
+    scores = np.array([[1.0], [5.0], [2.0], [9.0], [4.0]])
+    a = agg.interval(scores, agg.iqm, reps=300, rng=np.random.default_rng(7))
+    assert a == agg.interval(scores, agg.iqm, reps=300, rng=np.random.default_rng(7))
+    rng = np.random.default_rng(7)
+    idx = rng.integers(0, 5, (300, 5))
+    reps = [agg.iqm(scores[i, 0]) for i in idx]
+    assert (a.low, a.high) == pytest.approx(tuple(np.percentile(reps, [2.5, 97.5])))
+    # a metric that handles only 1-D input works too (the loop fallback)
+    b = agg.interval(scores, lambda v: float(np.max(v)), reps=50, rng=np.random.default_rng(0))
+    assert b.estimate == 9.0 and b.high == 9.0 and b.low >= 1.0
+
+
+def test_single_seed_and_empty():
+    one = agg.interval(np.array([[3.0]]), agg.mean, reps=10)
+    assert (one.estimate, one.low, one.high, one.n) == (3.0, 3.0, 3.0, 1)
+    empty = agg.interval(np.array([[nan], [nan]]), agg.mean, reps=10)
+    assert empty.n == 0 and np.isnan(empty.estimate)
+
+
+def test_intervals_per_algorithm_have_their_own_draws():
+    s = {"sac": np.array([[1.0], [2.0], [4.0]]), "qarl": np.array([[2.0], [3.0], [9.0]])}
+    both = agg.intervals(s, agg.mean, reps=100, seed=3)
+    alone = agg.intervals({"sac": s["sac"]}, agg.mean, reps=100, seed=3)
+    assert both["sac"] == alone["sac"]
+    assert list(both) == ["qarl", "sac"]
+
+
+def test_probability_of_improvement_by_hand():
+    x = np.array([[1.0, 5.0], [3.0, 5.0]])
+    y = np.array([[2.0, 5.0], [2.0, 4.0], [nan, 6.0]])
+    # task 0: x in {1, 3} vs y in {2, 2}: pairs 3>2 twice, 1<2 twice -> 0.5
+    # task 1: x in {5, 5} vs y in {5, 4, 6}: per x: 0.5 + 1 + 0 -> 1.5 / 3 = 0.5
+    assert agg.probability_of_improvement(x, y) == pytest.approx(0.5)
+    assert agg.probability_of_improvement(np.array([[2.0]]), np.array([[1.0]])) == 1.0
+    assert agg.probability_of_improvement(np.array([[1.0]]), np.array([[1.0]])) == 0.5
+    z = np.array([[3.0, nan]])
+    w = np.array([[1.0, 7.0]])
+    assert agg.probability_of_improvement(z, w) == 1.0  # task 1 has no x: left out
+    iv = agg.probability_of_improvement_interval(x, y, reps=200)
+    assert iv.estimate == pytest.approx(0.5) and 0 <= iv.low <= 0.5 <= iv.high <= 1
+    assert iv.n_tasks == 2
+    sure = agg.probability_of_improvement_interval(np.array([[5.0], [6.0]]),
+                                                   np.array([[1.0], [2.0]]), reps=50)
+    assert (sure.low, sure.estimate, sure.high) == (1.0, 1.0, 1.0)
+
+
+def test_normalise_by_reference_mean_per_task():
+    ref = np.array([[10.0, 2.0, 0.0], [30.0, nan, 0.0]])
+    s = {"qarl": np.array([[20.0, 3.0, 1.0], [nan, 1.0, 2.0]])}
+    out = agg.normalise(s, ref)["qarl"]
+    np.testing.assert_allclose(out, [[1.0, 1.5, nan], [nan, 0.5, nan]])
+    zero = agg.normalise(s, ref, zero=np.array([0.0, 1.0, 0.0]))["qarl"]
+    np.testing.assert_allclose(zero[:, 1], [2.0, 0.0])
+
+
+def test_worst_case_cvar_and_area_by_hand():
+    r = np.array([4.0, 1.0, 3.0, 2.0, 10.0])
+    assert agg.worst_case(r) == 1.0
+    assert agg.cvar(r, 0.2) == 1.0  # one point of five: the worst
+    assert agg.cvar(r, 0.4) == pytest.approx(1.5)
+    assert agg.cvar(r, 0.3) == pytest.approx((1.0 + 0.5 * 2.0) / 1.5)
+    assert agg.cvar(r, 0.05) == 1.0
+    assert agg.cvar(r, 1.0) == pytest.approx(np.mean(r))
+    with pytest.raises(ValueError):
+        agg.cvar(r, 0.0)
+    values = np.array([0.0, 1.0, 2.0, 3.0, 5.0])
+    # trapezoids: (4+1)/2 + (1+3)/2 + (3+2)/2 + 2*(2+10)/2 = 2.5 + 2 + 2.5 + 12 = 19, range 5
+    assert agg.sweep_area(values, r) == pytest.approx(19 / 5)
+    assert agg.sweep_area(np.array([7.0]), np.array([3.0])) == 3.0
+    s = agg.robustness_summary(values, np.stack([r, r + 1]), alpha=0.2)
+    np.testing.assert_allclose(s["worst"], [1.0, 2.0])
+    np.testing.assert_allclose(s["mean"], [4.0, 5.0])
+    np.testing.assert_allclose(s["area"], [19 / 5, 24 / 5])
+    np.testing.assert_allclose(agg.cvar(np.array([[1.0, nan], [1.0, 2.0]]), 0.5), [nan, 1.0])
+
+
+def test_grid_summary_by_hand():
+    v1, v2 = np.array([0.0, 1.0]), np.array([0.0, 2.0])
+    g = np.array([[1.0, 3.0], [5.0, 7.0]])  # bilinear: its volume average is the corner mean
+    s = agg.grid_summary(v1, v2, g[None], alpha=0.5)
+    np.testing.assert_allclose(s["area"], [4.0])
+    np.testing.assert_allclose(s["mean"], [4.0])
+    np.testing.assert_allclose(s["worst"], [1.0])
+    np.testing.assert_allclose(s["cvar"], [2.0])
+
+
+def test_metrics_plugin_registers_the_builtins():
+    from qarl_bench.builtins import metrics
+
+    registry = Registry()
+    metrics.register_metrics(registry=registry)
+    assert registry.names("metric") == ["iqm", "mean", "median"]
+    assert registry.get("metric", "iqm").fn(np.array([1.0, 2.0, 3.0, 40.0])) == pytest.approx(2.5)
