@@ -5,8 +5,8 @@
 fixed protagonist; reward -r. A fixed policy is a batched ``Policy`` (``act(obs (1, d), deterministic)``)
 or a plain callable ``obs (d,) -> action``. Spaces: Box(-inf, inf, (obs_dim,), float64) observations,
 Box(-1, 1, (action_dim,), float32) actions. ``reset(seed=None)`` draws an episode seed from the view's
-own generator (gymnasium's ``np_random``), so a seeded view repeats itself. PettingZoo's parallel API
-is not provided (PettingZoo is not installed).
+own generator (gymnasium's ``np_random``), so a seeded view repeats itself. Both players at once, for
+MARL libraries: ``qarl_bench.envs.pettingzoo.to_pettingzoo`` (PettingZoo's parallel API).
 """
 
 from __future__ import annotations
