@@ -1,4 +1,4 @@
-"""``qarl-bench``: validate, plan, run, report, plugins.
+"""``qarl-bench``: validate, plan, run, report, plugins, render.
 
 Exit codes: 0 ok; 1 a trial failed (run) or an internal error; 2 bad input or usage; 130 interrupted.
 Messages for users are single lines; tracebacks of internal errors go to a log file, never the screen.
@@ -54,6 +54,20 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("runs", nargs="+", metavar="RUN_DIR")
     rep.add_argument("--out", default=None, help="report folder (default reports/<name>)")
     sub.add_parser("plugins", help="list the registered components")
+    ren = sub.add_parser("render", help="film the trained protagonists of a run folder (needs OpenGL)",
+                         description="Film each finished trial's final protagonist: nominal and against "
+                         "its trained adversary (arrows show the adversary's forces), optionally "
+                         "against a freshly trained best-response adversary. Renders offscreen "
+                         "(MUJOCO_GL=egl unless you set a backend).")
+    ren.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `qarl-bench run`")
+    ren.add_argument("--trial", action="append", default=[], metavar="ID",
+                     help="film only this trial (repeatable; default: every finished trial)")
+    ren.add_argument("--episodes", type=_positive, default=1, help="episodes per kind (default 1)")
+    ren.add_argument("--kinds", default="nominal,adversary",
+                     help="comma-separated: nominal, adversary, best_response (default nominal,adversary)")
+    ren.add_argument("--format", choices=("gif", "mp4"), default="gif",
+                     help="gif (default) or mp4 (needs the video extra)")
+    ren.add_argument("--out", default=None, help="video folder (default RUN_DIR/videos)")
     return p
 
 
@@ -166,8 +180,23 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    from qarl_bench.run.render import render_in_subprocess
+
+    run = Path(args.run_dir)
+    if not (run / "results.sqlite").exists():
+        raise UserError(f"{run}: not a run folder (no results.sqlite)")
+    out = Path(args.out) if args.out else run / "videos"
+    videos = render_in_subprocess(run, out, args.trial, args.episodes, args.kinds.split(","),
+                                  args.format)
+    for v in videos:
+        print(f"{out / v['file']}: {v['caption']}")
+    print(f"{len(videos)} video(s) written to {out}")
+    return 0
+
+
 COMMANDS = {"validate": cmd_validate, "plan": cmd_plan, "run": cmd_run, "report": cmd_report,
-            "plugins": cmd_plugins}
+            "plugins": cmd_plugins, "render": cmd_render}
 
 
 def _log_path() -> Path:
