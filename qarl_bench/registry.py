@@ -43,6 +43,7 @@ BUILTINS = (
     "qarl_bench.builtins.metrics",
     "qarl_bench.builtins.reporters",
     "qarl_bench.builtins.tensorboard",
+    "qarl_bench.builtins.wandb_live",
     "qarl_bench.builtins.executors",
 )
 ENTRY_POINT_GROUP = "qarl_bench"
