@@ -35,12 +35,15 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="load and resolve suites; print every error")
     v.add_argument("suites", nargs="+", metavar="SUITE")
     v.add_argument("--profile", default=None)
+    _add_set(v)
     pl = sub.add_parser("plan", help="print the trial table and the estimated cost")
     pl.add_argument("suite", metavar="SUITE")
     pl.add_argument("--profile", default=None)
+    _add_set(pl)
     r = sub.add_parser("run", help="run (or resume) a suite")
     r.add_argument("suite", metavar="SUITE")
     r.add_argument("--profile", default=None)
+    _add_set(r)
     r.add_argument("--out", default=None, help="run folder (default runs/<suite>-<profile>)")
     r.add_argument("--jobs", type=_positive, default=None, help="worker processes (default: cores)")
     r.add_argument("--executor", default="local", help="local (default), inline, ray, or a plugin's")
@@ -71,6 +74,12 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _add_set(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                        help="override a suite value after the profile, e.g. budget.iterations=20 or "
+                        "algorithms[qarl].params.tau=0.01 (repeatable; VALUE is YAML)")
+
+
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -87,7 +96,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     problems = []
     for suite in args.suites:
         try:
-            plan = resolve_file(suite, args.profile)
+            plan = resolve_file(suite, args.profile, overrides=args.overrides)
             print(f"{suite}: ok ({len(plan.trials)} trials in profile {plan.profile})")
         except SuiteError as exc:
             problems.extend(exc.problems)
@@ -111,7 +120,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(args.suite, args.profile)
+    plan = resolve_file(args.suite, args.profile, overrides=args.overrides)
     table = Table(title=f"{plan.suite} / {plan.profile}")
     for col in ("trial", "environment", "algorithm", "curriculum", "seed", "env steps", "updates"):
         table.add_column(col, justify="right" if col in ("seed", "env steps", "updates") else "left")
@@ -132,7 +141,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from qarl_bench.run.driver import run_plan
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(args.suite, args.profile)
+    plan = resolve_file(args.suite, args.profile, overrides=args.overrides)
     out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,

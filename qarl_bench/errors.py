@@ -21,6 +21,8 @@ class Problem:
     message: str
 
     def __str__(self) -> str:
+        if self.line == 0:  # not from a file: a command-line override
+            return f"{self.file}: {self.message}"
         return f"{self.file}:{self.line}:{self.col}: {self.message}"
 
 

@@ -57,6 +57,7 @@ def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
         "profile": plan.profile,
         "suite_file": str(plan.file),
         "suite_file_sha256": plan.file_hash,
+        "overrides": list(getattr(plan, "overrides", ())),
         "resolved_suite": plan.resolved,
         "trials": [t.id for t in plan.trials],
         "versions": versions(),

@@ -35,6 +35,16 @@ class Located:
     data: Any
     positions: dict[Path_, tuple[int, int]] = field(default_factory=dict)
     key_positions: dict[Path_, tuple[int, int]] = field(default_factory=dict)
+    origins: dict[Path_, str] = field(default_factory=dict)  # values set elsewhere: "--set KEY=VALUE"
+
+    def origin(self, path: Path_) -> str | None:
+        """Where a value set outside the file came from, for it and everything below it."""
+        p = tuple(path)
+        while p:
+            if p in self.origins:
+                return self.origins[p]
+            p = p[:-1]
+        return None
 
     def locate(self, path: Path_, key: bool = False) -> tuple[int, int]:
         """The position of the longest prefix of ``path`` that is known."""
@@ -49,6 +59,9 @@ class Located:
         return self.positions.get((), (1, 1))
 
     def problem(self, path: Path_, message: str, key: bool = False) -> Problem:
+        origin = self.origin(path)
+        if origin is not None:
+            return Problem(origin, 0, 0, message)
         line, col = self.locate(path, key)
         return Problem(self.file, line, col, message)
 

@@ -101,6 +101,7 @@ class Plan:
     file_hash: str
     resolved: dict[str, Any]
     trials: tuple[Trial, ...]
+    overrides: tuple[str, ...] = ()  # the command line's --set KEY=VALUE, in order
 
     def totals(self) -> dict[str, int]:
         keys = ("env_steps", "updates", "eval_env_steps")

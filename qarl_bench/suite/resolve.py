@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ from qarl_bench.api import EnvironmentDecl
 from qarl_bench.errors import Problem, SuiteError, did_you_mean
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.suite.loader import Located, load_file
+from qarl_bench.suite.overrides import apply as apply_overrides
 from qarl_bench.suite.plan import Plan, Trial
 from qarl_bench.suite.schema import (
     DEFAULT_PROFILE,
@@ -130,7 +132,9 @@ def _validate(
 
 
 class Resolver:
-    def __init__(self, doc: Located, profile: str | None, registry: Registry):
+    def __init__(self, doc: Located, profile: str | None, registry: Registry,
+                 overrides: Sequence[str] = ()):
+        self.overrides = tuple(overrides)
         self.doc = doc
         self.profile = profile or DEFAULT_PROFILE
         self.registry = registry
@@ -297,7 +301,7 @@ class Resolver:
                 raise SuiteError([doc.problem(path, f"unknown profile {self.profile!r}"
                                                     f"{did_you_mean(self.profile, known)}; known: "
                                                     f"{', '.join(known) or 'none'}", key=True)])
-        doc = apply_profile(doc, self.profile)
+        doc = apply_overrides(apply_profile(doc, self.profile), self.overrides)
         self.doc = doc
         data = doc.data
         suite = _validate(doc, Suite, data, (), self.problems)
@@ -364,7 +368,8 @@ class Resolver:
             raise SuiteError([doc.problem((), "the suite selects no trial (check include/exclude)")])
         resolved = suite.model_dump(mode="json", exclude={"profiles"})
         return Plan(suite=suite.name, profile=self.profile, file=doc.file,
-                    file_hash=_file_hash(doc.file), resolved=resolved, trials=tuple(trials))
+                    file_hash=_file_hash(doc.file), resolved=resolved, trials=tuple(trials),
+                    overrides=self.overrides)
 
     def eval_steps(self, env: EnvironmentDecl, evaluation: dict | None, budget: dict,
                    algo: dict) -> int:
@@ -441,7 +446,8 @@ def _file_hash(file: str) -> str:
 
 
 def resolve_file(path: str | Path, profile: str | None = None,
-                 registry: Registry | None = None) -> Plan:
-    """Load, validate and expand one suite file. Raises SuiteError listing every problem."""
+                 registry: Registry | None = None, overrides: Sequence[str] = ()) -> Plan:
+    """Load, validate and expand one suite file. Raises SuiteError listing every problem.
+    ``overrides``: ``KEY=VALUE`` texts applied after the profile (see ``qarl_bench.suite.overrides``)."""
     doc = load_file(path)
-    return Resolver(doc, profile, registry or default_registry()).resolve()
+    return Resolver(doc, profile, registry or default_registry(), overrides).resolve()
