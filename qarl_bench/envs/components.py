@@ -58,8 +58,12 @@ def validate_dm_control(decl: EnvironmentDecl) -> Problems:
          f"{decl.task}: " + ", ".join(f"{k} ({v})" for k, v in cls.OPTIONS.items()))
         for key in decl.options if key not in cls.OPTIONS
     ]
-    if decl.options.get("upright_start") and not decl.task.startswith("quadruped/"):
-        problems.append((("options", "upright_start"), "upright_start is for quadruped tasks"))
+    start = decl.options.get("start", "suite")
+    if start not in DmControlEnv.STARTS:
+        problems.append((("options", "start"), f"start must be one of {', '.join(DmControlEnv.STARTS)}"
+                         f"{did_you_mean(str(start), DmControlEnv.STARTS)}, got {start!r}"))
+    elif start != "suite" and not decl.task.startswith("quadruped/"):
+        problems.append((("options", "start"), "start is for quadruped tasks"))
     if cls is NavigationEnv and decl.options.get("wind") and decl.adversary is None:
         problems.append((("options", "wind"), "the wind needs an adversary: the bodies and axes it "
                          "pushes (e.g. every body: [y])"))

@@ -74,9 +74,13 @@ class DmControlEnv(MujocoTwoPlayerEnv):
     OPTIONS = {
         "upright_termination": "end the episode once the torso's upright <= this value "
                                "(quadruped default 0.0; null: never)",
-        "upright_start": "quadruped: start upright with a random heading instead of the suite's "
-                         "random 3-D orientation (default false)",
+        "start": "quadruped: how an episode starts: 'initial' (the model's initial pose: upright at "
+                 "the origin, facing +x, as the QARL code starts it; the presets' choice), 'upright' "
+                 "(upright at the origin, random heading) or 'suite' (the task's own start; walk/run: a "
+                 "random 3-D orientation, so with upright termination about half the episodes end at "
+                 "the first step; the default of a plain dm_control entry)",
     }
+    STARTS = ("suite", "upright", "initial")
 
     def __init__(self, decl: EnvironmentDecl, horizon: int):
         unknown = sorted(set(decl.options) - set(self.OPTIONS))
@@ -89,12 +93,16 @@ class DmControlEnv(MujocoTwoPlayerEnv):
         # Only tasks that override it can end an episode; skipping the call saves a step's overhead.
         self._termination = type(self.task).get_termination is not Task.get_termination
         domain = decl.task.split("/")[0]
-        if decl.options.get("upright_start"):
+        start = decl.options.get("start", "suite")
+        if start not in self.STARTS:
+            raise UserError(f"options.start must be one of {', '.join(self.STARTS)}, got {start!r}")
+        if start != "suite":
             if domain != "quadruped":
-                raise UserError("options.upright_start is for quadruped tasks")
-            from qarl_bench.envs.navigation import upright_start
+                raise UserError("options.start is for quadruped tasks")
+            from qarl_bench.envs.navigation import initial_start, upright_start
 
-            self.task.initialize_episode = types.MethodType(upright_start, self.task)
+            begin = upright_start if start == "upright" else initial_start
+            self.task.initialize_episode = types.MethodType(begin, self.task)
         default = 0.0 if domain in UPRIGHT_TERMINATION else None
         self._upright_below = decl.options.get("upright_termination", default)
         spec = self._env.action_spec()

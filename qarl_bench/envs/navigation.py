@@ -2,7 +2,8 @@
 
 Task ``quadruped/reach_goal``: the suite's quadruped model (floor enlarged) with a goal sphere at
 (10, 0) and, for show, the wind patch; the quadruped starts at the origin, upright, with a random
-heading. Observation: the suite quadruped's (egocentric_state, torso_velocity, torso_upright, imu,
+heading (the presets start it at the model's initial pose instead, facing the goal: option
+``start``). Observation: the suite quadruped's (egocentric_state, torso_velocity, torso_upright, imu,
 force_torque) then ``goal``, the goal's position in the torso frame. Reward per step:
 ``upright * 5 * exp(-0.2 * d)``, with ``upright`` the suite's upright reward in [0, 1] and ``d`` the
 horizontal distance from the torso to the goal. Success: final ``d`` < 1 m (``success()``).
@@ -53,6 +54,13 @@ def upright_start(task: base.Task, physics) -> None:
     orientation = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
     quadruped._find_non_contacting_height(physics, orientation)
     base.Task.initialize_episode(task, physics)
+
+
+def initial_start(task: base.Task, physics) -> None:
+    """Start at the model's initial pose: upright at the origin, facing +x (toward the goal of the
+    navigation task), every joint at its reference position, at rest; the same state every episode.
+    This is how the QARL code starts its quadruped tasks (it skips the suite's random orientation)."""
+    base.Task.initialize_episode(task, physics)  # the physics was reset to qpos0 just before
 
 
 class ReachGoal(base.Task):

@@ -65,10 +65,11 @@ _dm(["reacher-easy", "reacher-hard"], ["reacher/easy", "reacher/hard"], ["arm"],
 _dm(["ball_in_cup-catch"], ["ball_in_cup/catch"], ["ball"], ["x", "z"], 0.005,
     {"ball_mass": _mass("ball", 0.01, 0.11)}, "push the ball in x, z; 0.005 N")
 _dm(["quadruped-walk", "quadruped-run"], ["quadruped/walk", "quadruped/run"], ["torso"],
-    ["x", "z", "ty"], 10.0, _QUADRUPED, "push the torso in x, z, torque about y; 10 N; ends when "
-    "upside down")
+    ["x", "z", "ty"], 10.0, _QUADRUPED, "push the torso in x, z, torque about y; 10 N; starts upright "
+    "facing +x, ends when upside down")
 _dm(["quadruped-reach-goal"], ["quadruped/reach_goal"], ["torso"], ["x", "z", "ty"], 10.0,
-    _QUADRUPED, "walk to a goal at (10, 0); push the torso in x, z, torque about y; 10 N")
+    _QUADRUPED, "walk to a goal at (10, 0), starting upright facing it; push the torso in x, z, torque "
+    "about y; 10 N")
 
 # name -> (gym id, pushed bodies, axes, mass body)
 _GYM: dict[str, tuple[str, list[str], list[str], str]] = {
@@ -84,6 +85,10 @@ _GYM: dict[str, tuple[str, list[str], list[str], str]] = {
     "gym-swimmer-torso": ("Swimmer-v5", ["torso"], ["x", "y", "tz"], "torso"),
 }
 RARL_BOUND = 5.0
+# Quadruped presets start every episode at the model's initial pose, upright and facing +x (the goal
+# of the navigation task), as the QARL code does; the suite's random 3-D orientation with "end when
+# upside down" would end about half the episodes at their first step.
+QUADRUPED_START = "initial"
 WIND_TOTAL = 600.0  # N
 
 
@@ -93,6 +98,8 @@ def dm_control_presets() -> dict[str, tuple[dict[str, Any], str]]:
     for name, (task, bodies, axes, bound, robustness, description) in _DM.items():
         defaults = {"id": name, "component": "dm_control", "task": task,
                     "adversary": _adversary(bodies, axes, bound), "robustness": robustness}
+        if task.startswith("quadruped/"):
+            defaults["options"] = {"start": QUADRUPED_START}
         out[name] = (defaults, description)
     # The wind pushes every body along +y; 600 N in total split evenly (see navigation.py).
     bodies = ["torso"] + [f"{part}_{leg}" for leg in ("front_left", "front_right", "back_right",
@@ -100,7 +107,7 @@ def dm_control_presets() -> dict[str, tuple[dict[str, Any], str]]:
                           for part in ("hip", "knee", "ankle", "toe")]
     out["quadruped-navigation-wind"] = (
         {"id": "quadruped-navigation-wind", "component": "dm_control",
-         "task": "quadruped/reach_goal", "options": {"wind": True},
+         "task": "quadruped/reach_goal", "options": {"wind": True, "start": QUADRUPED_START},
          "adversary": _adversary(bodies, ["y"], WIND_TOTAL / len(bodies)),
          "robustness": {"wind": {"kind": "option", "field": "wind",
                                  "range": [0.0, 4 * WIND_TOTAL], "points": 11}}},

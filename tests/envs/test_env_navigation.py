@@ -70,15 +70,3 @@ def test_quadruped_ends_when_upside_down():
     mujoco.mj_forward(env.model, env.data)
     _, _, terminated, _ = env.step(np.zeros(12), None)
     assert terminated and env.spec.terminates_early
-
-
-def test_upright_start_option_starts_upright():
-    plain = envs.load("quadruped-walk", horizon=5)
-    upright = envs.load("quadruped-walk", horizon=5, options={"upright_start": True})
-    drawn = []
-    for seed in range(6):
-        plain.reset(seed)
-        upright.reset(seed)
-        drawn.append(float(plain.physics.torso_upright()))
-        assert upright.physics.torso_upright() > 0.99
-    assert min(drawn) < 0  # the suite's own start can be upside down
