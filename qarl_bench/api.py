@@ -154,6 +154,8 @@ class EnvironmentComponent:
     ``defaults`` is a partial EnvironmentDecl (as a dict) that a suite entry overrides key by key.
     ``validate(decl)`` returns problems as (location path inside the entry, message) pairs; it may load
     the model (e.g. to check body names). ``build(decl, horizon)`` makes one environment.
+    ``max_reward_per_step(decl)`` is the largest reward one step can pay (dm_control: 1), or None when
+    unknown; ``validate`` warns when a curriculum's threshold exceeds the return that bound allows.
     """
 
     name: str
@@ -162,6 +164,7 @@ class EnvironmentComponent:
     build: Callable[[EnvironmentDecl, int], TwoPlayerEnv]
     validate: Callable[[EnvironmentDecl], list[tuple[tuple[str | int, ...], str]]] | None = None
     tags: tuple[str, ...] = ()
+    max_reward_per_step: Callable[[EnvironmentDecl], float | None] | None = None
 
 
 # --------------------------------------------------------------------------------------------------

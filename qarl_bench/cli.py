@@ -74,6 +74,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for suite in args.suites:
         try:
             plan = resolve_file(suite, args.profile)
+            _warn(plan)
             print(f"{suite}: ok ({len(plan.trials)} trials in profile {plan.profile})")
         except SuiteError as exc:
             problems.extend(exc.problems)
@@ -82,6 +83,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
             print(problem, file=sys.stderr)
         return 2
     return 0
+
+
+def _warn(plan) -> None:
+    """A plan's warnings, one located line each, apart from errors: they do not change the exit code."""
+    for warning in plan.warnings:
+        print(warning, file=sys.stderr)
 
 
 def _count(n: int) -> str:
@@ -98,6 +105,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from qarl_bench.suite.resolve import resolve_file
 
     plan = resolve_file(args.suite, args.profile)
+    _warn(plan)
     table = Table(title=f"{plan.suite} / {plan.profile}")
     for col in ("trial", "environment", "algorithm", "curriculum", "seed", "env steps", "updates"):
         table.add_column(col, justify="right" if col in ("seed", "env steps", "updates") else "left")
@@ -119,6 +127,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from qarl_bench.suite.resolve import resolve_file
 
     plan = resolve_file(args.suite, args.profile)
+    _warn(plan)
     out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,

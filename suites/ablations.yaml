@@ -4,13 +4,15 @@
 name: ablations
 seeds: 5
 budget: {iterations: 200, episodes_per_phase: 5, horizon: 500, checkpoint_every: 5}
-environments: [cheetah-run, walker-walk, hopper-hop, cartpole-swingup]
+# The threshold xi of the teachers is per task (PAPER.md: 10 by default, 1 on hopper), stated on the
+# environment; auto, point and reduced take it, the xi ablation's curricula set their own.
+environments: [cheetah-run, walker-walk, {preset: hopper-hop, curriculum: {xi: 1}}, cartpole-swingup]
 
 curricula:
-  auto: {name: self-paced-gamma, xi: 10}
+  auto: {name: self-paced-gamma}
   linear: {name: linear}
-  point: {name: point, xi: 10}
-  reduced: {name: reduced-sampling, xi: 10}
+  point: {name: point}
+  reduced: {name: reduced-sampling}
   xi-1: {name: self-paced-gamma, xi: 1}
   xi-30: {name: self-paced-gamma, xi: 30}
 

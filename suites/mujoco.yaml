@@ -9,11 +9,18 @@ description: QARL paper study on the dm_control suite
 seeds: 5
 budget: {iterations: 200, episodes_per_phase: 5, horizon: 500, checkpoint_every: 5}
 
+# The performance threshold xi of every self-paced curriculum (QARL's teacher, Force-Curriculum's,
+# the ablations') is stated once per task, on the environment; an algorithm's curriculum entry that
+# sets xi itself overrides it. The paper: 10 by default (cheetah, walker, cartpole, ...), 1 on
+# hopper. Quadruped: 10, the authors' value for every other task whose reward lies in [0, 1]: their
+# 100 is out of reach here (a 500-step return discounted at 0.99 is at most 99.3), so the teacher
+# would never move; it belongs to the navigation task, which pays up to 5 per step. Standing upright
+# pays 0.5 per step on walk and run, so 10, like walker's 10, asks the protagonist to keep its feet.
 environments:
   - cheetah-run
   - walker-walk
   - walker-run
-  - hopper-hop
+  - {preset: hopper-hop, curriculum: {xi: 1}}
   - cartpole-balance
   - cartpole-balance_sparse
   - cartpole-swingup
@@ -24,26 +31,17 @@ environments:
   - reacher-easy
   - reacher-hard
   - ball_in_cup-catch
-  - quadruped-walk
-  - quadruped-run
+  - {preset: quadruped-walk, curriculum: {xi: 10}}
+  - {preset: quadruped-run, curriculum: {xi: 10}}
 
-# The performance threshold xi of the self-paced curricula is task-specific (PAPER.md): 10 by
-# default, 1 on hopper, 100 on quadruped.
 curricula:
-  qarl-default: {name: self-paced-gamma, xi: 10}
-  qarl-hopper: {name: self-paced-gamma, xi: 1}
-  qarl-quadruped: {name: self-paced-gamma, xi: 100}
+  qarl-default: {name: self-paced-gamma}  # xi: the environment's (default 10)
 
 algorithms:
   - sac
   - rarl
-  - {name: qarl, label: qarl, curriculum: qarl-default,
-     environments: [cheetah-run, walker-walk, walker-run, cartpole-balance, cartpole-balance_sparse,
-                    cartpole-swingup, cartpole-swingup_sparse, pendulum-swingup, acrobot-swingup,
-                    acrobot-swingup_sparse, reacher-easy, reacher-hard, ball_in_cup-catch]}
-  - {name: qarl, label: qarl, curriculum: qarl-hopper, environments: [hopper-hop]}
-  - {name: qarl, label: qarl, curriculum: qarl-quadruped, environments: [quadruped-walk, quadruped-run]}
-  - force-curriculum
+  - {name: qarl, label: qarl, curriculum: qarl-default}
+  - force-curriculum  # its self-paced teacher takes the same per-task xi
   - {name: mixedne-ld, params: {delta: 0.1}}
   - cat
 

@@ -4,11 +4,12 @@
 name: navigation
 seeds: 5
 budget: {iterations: 200, episodes_per_phase: 5, horizon: 500, checkpoint_every: 5}
-environments: [quadruped-navigation-wind]
+# xi = 100 (the authors'): the task pays up to 5 per step, so a discounted return up to 496.7.
+environments: [{preset: quadruped-navigation-wind, curriculum: {xi: 100}}]
 algorithms:
   - sac
   - rarl
-  - {name: qarl, label: qarl, curriculum: {name: self-paced-gamma, xi: 100}}
+  - {name: qarl, label: qarl, curriculum: self-paced-gamma}
 evaluation: {episodes: 20, sweeps: true, grid: false}
 report: {reference: sac}
 profiles:

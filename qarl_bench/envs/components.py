@@ -16,7 +16,7 @@ from qarl_bench.envs import dm_control_env, gymnasium_env
 from qarl_bench.envs.dm_control_env import DmControlEnv
 from qarl_bench.envs.forces import adversary_problems
 from qarl_bench.envs.gymnasium_env import GymnasiumEnv
-from qarl_bench.envs.navigation import NavigationEnv
+from qarl_bench.envs.navigation import REWARD_SCALE, NavigationEnv
 from qarl_bench.envs.perturbation import body_names, perturbation_problems
 from qarl_bench.envs.presets import dm_control_presets, gymnasium_presets
 from qarl_bench.errors import did_you_mean
@@ -85,6 +85,12 @@ def validate_gymnasium(decl: EnvironmentDecl) -> Problems:
     return _model_problems(decl, model, GymnasiumEnv.options)
 
 
+def dm_control_max_reward(decl: EnvironmentDecl) -> float | None:
+    """dm_control's suite rewards lie in [0, 1] (so do our pendulum's); the navigation task pays up to
+    5 per step."""
+    return REWARD_SCALE if decl.task == "quadruped/reach_goal" else 1.0
+
+
 def build_dm_control(decl: EnvironmentDecl, horizon: int) -> TwoPlayerEnv:
     return _dm_class(decl.task)(decl, horizon)
 
@@ -101,6 +107,7 @@ def environment_components() -> list[EnvironmentComponent]:
             description="any dm_control suite task ('domain/task') with a declared force adversary",
             defaults={"component": "dm_control"},
             build=build_dm_control, validate=validate_dm_control, tags=("dm_control", "backend"),
+            max_reward_per_step=dm_control_max_reward,
         ),
         EnvironmentComponent(
             name="gymnasium",
@@ -113,6 +120,7 @@ def environment_components() -> list[EnvironmentComponent]:
         components.append(EnvironmentComponent(
             name=name, description=description, defaults=defaults, build=build_dm_control,
             validate=validate_dm_control, tags=("dm_control", "paper"),
+            max_reward_per_step=dm_control_max_reward,
         ))
     for name, (defaults, description) in gymnasium_presets().items():
         components.append(EnvironmentComponent(

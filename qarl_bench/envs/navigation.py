@@ -33,6 +33,7 @@ GOAL = (10.0, 0.0)
 WIND_PATCH = (4.0, 8.0)
 WIND_TOTAL = 600.0  # N, the paper's wind at adversary action +1
 SUCCESS_DISTANCE = 1.0
+REWARD_SCALE = 5.0  # the reward per step at the goal, upright
 
 
 def _model_xml() -> bytes:
@@ -77,7 +78,7 @@ class ReachGoal(base.Task):
         return obs
 
     def get_reward(self, physics):
-        return quadruped._upright_reward(physics) * 5.0 * np.exp(-0.2 * goal_distance(physics))
+        return quadruped._upright_reward(physics) * REWARD_SCALE * np.exp(-0.2 * goal_distance(physics))
 
 
 def goal_distance(physics) -> float:

@@ -9,6 +9,7 @@ from functools import cached_property
 from typing import Any
 
 from qarl_bench.api import EnvironmentDecl
+from qarl_bench.errors import Problem
 
 TRIAL_FORMAT = 1  # bump when the meaning of a stored trial changes
 
@@ -101,6 +102,7 @@ class Plan:
     file_hash: str
     resolved: dict[str, Any]
     trials: tuple[Trial, ...]
+    warnings: tuple[Problem, ...] = ()  # located, like errors, but the suite still runs
 
     def totals(self) -> dict[str, int]:
         keys = ("env_steps", "updates", "eval_env_steps")

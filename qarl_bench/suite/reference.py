@@ -15,7 +15,14 @@ from pydantic_core import PydanticUndefined
 
 from qarl_bench.api import AdversaryDecl, PerturbationDecl
 from qarl_bench.registry import Registry, default_registry
-from qarl_bench.suite.schema import AlgorithmEntry, BudgetConfig, CurriculumEntry, EnvironmentEntry, Suite
+from qarl_bench.suite.schema import (
+    AlgorithmEntry,
+    BudgetConfig,
+    CurriculumEntry,
+    EnvironmentCurriculum,
+    EnvironmentEntry,
+    Suite,
+)
 
 
 def _type(annotation: Any) -> str:
@@ -58,6 +65,7 @@ def render(registry: Registry) -> str:
            "Generated from the models by `python -m qarl_bench.suite.reference`; do not edit by hand.", ""]
     sections: list[tuple[str, type[BaseModel]]] = [
         ("Top level", Suite), ("budget", BudgetConfig), ("environments: entry", EnvironmentEntry),
+        ("environments: entry: curriculum", EnvironmentCurriculum),
         ("adversary", AdversaryDecl), ("robustness: entry", PerturbationDecl),
         ("algorithms: entry", AlgorithmEntry), ("curriculum", CurriculumEntry),
         ("evaluation", EvaluationConfig), ("evaluation.best_response", BestResponseConfig),

@@ -135,9 +135,17 @@ class Resolver:
         self.profile = profile or DEFAULT_PROFILE
         self.registry = registry
         self.problems: list[Problem] = []
+        self.warnings: list[Problem] = []
+        # environment id -> (its per-task curriculum settings, their location); its reward bound
+        self.env_curricula: dict[str, tuple[Any, Loc]] = {}
+        self.max_rewards: dict[str, float | None] = {}
 
     def fail(self, path: Loc, message: str, key: bool = False) -> None:
         self.problems.append(self.doc.problem(path, message, key))
+
+    def warn(self, path: Loc, message: str) -> None:
+        """A located warning: the suite is valid and runs, but probably not as its author meant."""
+        self.warnings.append(self.doc.problem(path, "warning: " + message))
 
     # --- environments ------------------------------------------------------------------------------
     def environment(self, index: int, raw: Any) -> EnvironmentDecl | None:
@@ -190,6 +198,11 @@ class Resolver:
         if entry.options:
             merged["options"] = {**merged.get("options", {}), **entry.options}
         decl = _validate(self.doc, EnvironmentDecl, merged, path, self.problems)
+        if decl is not None:
+            if entry.curriculum is not None:
+                self.env_curricula[decl.id] = (entry.curriculum, path + ("curriculum",))
+            bound = component.max_reward_per_step
+            self.max_rewards[decl.id] = bound(decl) if bound is not None else None
         if decl is None or component.validate is None:
             return decl
         try:
@@ -202,7 +215,8 @@ class Resolver:
         return None if issues else decl
 
     # --- curricula ---------------------------------------------------------------------------------
-    def curriculum(self, ref: Any, path: Loc) -> tuple[str, str, dict[str, Any]] | None:
+    def curriculum(self, ref: Any, path: Loc) -> tuple[str, str, dict[str, Any], dict[str, Loc], Any] | None:
+        """(name, label, params, where each parameter the suite set is, component) of one reference."""
         if isinstance(ref, str):
             if ref in self.suite_curricula:
                 label = ref
@@ -228,7 +242,11 @@ class Resolver:
         if params is None:
             return None
         del raw_params
-        return entry.name, entry.label or label or entry.name, params
+        given = {}
+        for key in entry.params:
+            inline_at = path + (key,)
+            given[key] = inline_at if inline_at in self.doc.positions else path + ("params", key)
+        return entry.name, entry.label or label or entry.name, params, given, component
 
     def params(self, model: type[BaseModel], data: dict, path: Loc) -> dict[str, Any] | None:
         validated = _validate(self.doc, model, data, path, self.problems)
@@ -262,7 +280,7 @@ class Resolver:
         if refs is None and caps.curriculum_required:
             self.fail(path, f"algorithm {entry.name!r} needs a curriculum (curriculum: NAME)")
             return []
-        variants: list[tuple[str | None, str, dict[str, Any]]] = []
+        variants: list[tuple[str | None, str, dict[str, Any], dict[str, Loc], Any]] = []
         ref_list = refs if isinstance(refs, list) else ([refs] if refs is not None else [])
         for j, ref in enumerate(ref_list):
             sub = path + ("curriculum", j) if isinstance(refs, list) else path + ("curriculum",)
@@ -271,18 +289,19 @@ class Resolver:
             if resolved is not None:
                 variants.append(resolved)
         if not ref_list:
-            variants.append((None, "", {}))
+            variants.append((None, "", {}, {}, None))
         if params is None or len(variants) != max(1, len(ref_list)):
             return []
         out = []
-        for cname, clabel, cparams in variants:
+        for cname, clabel, cparams, cgiven, ccomponent in variants:
             base = entry.label or entry.name
             single = not isinstance(refs, list)
             plain = cname is None or single and (entry.label or cname == caps.default_curriculum)
             label = base if plain else f"{base}[{clabel}]"
             out.append({"name": entry.name, "label": label, "params": params, "curriculum": cname,
                         "curriculum_label": clabel, "curriculum_params": cparams, "path": path,
-                        "component": component, "environments": entry.environments})
+                        "component": component, "environments": entry.environments,
+                        "curriculum_given": cgiven, "curriculum_component": ccomponent})
         return out
 
     # --- whole suite -------------------------------------------------------------------------------
@@ -343,6 +362,9 @@ class Resolver:
                     self.fail(algo["path"], f"algorithm {algo['name']!r} needs an adversary, but "
                                             f"environment {env.id!r} declares none (adversary:)")
                     continue
+                cparams = self.task_curriculum(env, algo, budget)
+                if cparams is None:
+                    continue
                 for seed in seeds:
                     if not self.selected(suite, env.id, algo["label"], seed):
                         continue
@@ -351,7 +373,7 @@ class Resolver:
                         algorithm=algo["name"], algorithm_label=algo["label"],
                         params=algo["params"], curriculum=algo["curriculum"],
                         curriculum_label=algo["curriculum_label"],
-                        curriculum_params=algo["curriculum_params"], seed=seed, budget=budget,
+                        curriculum_params=cparams, seed=seed, budget=budget,
                         precision=suite.precision, device=suite.device,
                         seed_batch=suite.seed_batch, evaluation=evaluation or {},
                         report=report or {},
@@ -363,8 +385,48 @@ class Resolver:
         if not trials:
             raise SuiteError([doc.problem((), "the suite selects no trial (check include/exclude)")])
         resolved = suite.model_dump(mode="json", exclude={"profiles"})
+        warnings = tuple(sorted(set(self.warnings), key=lambda p: (p.file, p.line, p.col, p.message)))
         return Plan(suite=suite.name, profile=self.profile, file=doc.file,
-                    file_hash=_file_hash(doc.file), resolved=resolved, trials=tuple(trials))
+                    file_hash=_file_hash(doc.file), resolved=resolved, trials=tuple(trials),
+                    warnings=warnings)
+
+    def task_curriculum(self, env: EnvironmentDecl, algo: dict, budget: dict) -> dict[str, Any] | None:
+        """The curriculum parameters of one (environment, algorithm): the environment's per-task
+        settings (``curriculum: {xi: ...}``) fill every parameter the curriculum's own entry left
+        unset. Warns when the threshold xi is out of the environment's reach."""
+        cparams, component = algo["curriculum_params"], algo["curriculum_component"]
+        if component is None:
+            return cparams
+        given: dict[str, Loc] = dict(algo["curriculum_given"])
+        settings, at = self.env_curricula.get(env.id, (None, ()))
+        if settings is not None:
+            fields = component.params.model_fields
+            overrides = {k: v for k, v in settings.model_dump(exclude_none=True).items()
+                         if k in fields and k not in given}
+            if overrides:
+                cparams = self.params(component.params, {**cparams, **overrides}, at)
+                if cparams is None:
+                    return None
+                given.update({k: at + (k,) for k in overrides})
+        xi = cparams.get("xi")
+        bound = self.return_bound(env, budget)
+        if isinstance(xi, int | float) and bound is not None and xi > bound:
+            where = given.get("xi", algo["path"])
+            horizon = env.horizon or budget["horizon"]
+            self.warn(where, f"xi = {xi:g} of curriculum {algo['curriculum']!r} on {env.id!r} exceeds "
+                             f"the largest discounted return the environment can pay, {bound:.4g} "
+                             f"({self.max_rewards[env.id]:g} per step over {horizon} steps at gamma "
+                             f"{env.gamma:g}): the teacher will never move")
+        return cparams
+
+    def return_bound(self, env: EnvironmentDecl, budget: dict) -> float | None:
+        """sum_{t < H} gamma^t * (largest reward per step), or None where the reward bound is unknown."""
+        reward = self.max_rewards.get(env.id)
+        if reward is None:
+            return None
+        horizon, gamma = env.horizon or budget["horizon"], env.gamma
+        steps = horizon if gamma == 1 else (1 - gamma ** horizon) / (1 - gamma)
+        return reward * steps
 
     def eval_steps(self, env: EnvironmentDecl, evaluation: dict | None, budget: dict,
                    algo: dict) -> int:

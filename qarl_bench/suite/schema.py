@@ -63,6 +63,17 @@ class AlgorithmEntry(Params):
     )
 
 
+class EnvironmentCurriculum(Params):
+    """Per-task settings of the curricula trained on this environment: stated once here, used by every
+    curriculum of every algorithm on the task (QARL, Force-Curriculum, the ablations) that has the
+    setting, unless the curriculum's own entry in the suite sets it."""
+
+    xi: float | None = Field(
+        None, description="performance threshold on the discounted return of every self-paced "
+        "curriculum on this task (the paper: 10 by default, 1 on hopper); default: the curriculum's own"
+    )
+
+
 class EnvironmentEntry(Params):
     """Exactly one of preset / dm_control / gymnasium / component names the environment."""
 
@@ -79,6 +90,10 @@ class EnvironmentEntry(Params):
     horizon: PositiveInt | None = Field(None, description="control steps per episode (default: budget)")
     gamma: float | None = Field(None, gt=0, le=1, description="discount (default 0.99)")
     options: dict[str, Any] | None = Field(None, description="component-specific settings")
+    curriculum: EnvironmentCurriculum | None = Field(
+        None, description="per-task curriculum settings, e.g. {xi: 1}: every curriculum of the task uses "
+        "them unless its own entry sets them"
+    )
 
     @model_validator(mode="after")
     def _one_source(self) -> EnvironmentEntry:
