@@ -67,6 +67,7 @@ def test_returns_below_xi_do_not_move_it():
     teacher = SelfPacedGamma(SelfPacedGammaParams())
     shapes = _run(teacher, lambda v: np.full(len(v), 9.9), 3)
     assert shapes == [50.0] * 3 and teacher.accepted == 0 and teacher.updates == 3
+    assert teacher.log_state()["below_xi"] == 3 and teacher.log_state()["rejected"] == 0
 
 
 def test_it_updates_once_every_m_pairs_and_clears_its_buffer():
@@ -104,7 +105,7 @@ def test_state_round_trip_continues_identically():
     assert _run(a, lambda v: np.full(len(v), 50.0), 2, seed=9) == _run(
         b, lambda v: np.full(len(v), 50.0), 2, seed=9)
     assert a.log_state() == b.log_state()
-    assert set(a.log_state()) == {"shape", "mean", "accepted", "target_reached"}
+    assert set(a.log_state()) == {"shape", "mean", "accepted", "rejected", "below_xi", "target_reached"}
 
 
 def test_reduced_sampling_shares_one_value_per_iteration():
@@ -138,10 +139,32 @@ def test_point_steps_down_after_good_updates_only_and_is_floored():
     assert teacher.mean() == pytest.approx(0.049)
     teacher.observe(np.zeros(30), np.full(30, 9.0))
     assert teacher.mean() == pytest.approx(0.049)
+    assert teacher.log_state() == {"mean": pytest.approx(0.049), "accepted": 1.0, "rejected": 1.0}
     teacher.observe(np.zeros(15), np.full(15, 11.0))
     assert teacher.mean() == pytest.approx(0.049)  # half a buffer: no update yet
     floored = PointTeacher(PointParams(initial=0.0015))
     for _ in range(3):
         floored.observe(np.zeros(30), np.full(30, 11.0))
     assert floored.mean() == 1e-8
-    assert floored.log_state() == {"mean": 1e-8, "accepted": 3.0}
+    assert floored.log_state() == {"mean": 1e-8, "accepted": 3.0, "rejected": 0.0}
+
+
+def test_the_log_counts_accepted_rejected_and_untried_updates(monkeypatch):
+    """Cumulative counts, so an iteration whose count rose had that event (the report marks them)."""
+    from scipy.optimize import OptimizeResult
+
+    from qarl_bench.builtins.curricula import self_paced
+
+    teacher = SelfPacedGamma(SelfPacedGammaParams())
+    _run(teacher, lambda v: np.full(len(v), 9.0), 2)  # below xi: not tried
+    _run(teacher, lambda v: np.full(len(v), 50.0), 3)  # accepted trust-region steps
+    state = teacher.log_state()
+    assert (state["below_xi"], state["accepted"], state["rejected"]) == (2, 3, 0)
+    shape = teacher.shape
+    # a failed solve whose point leaves the trust region is rejected: the distribution stays
+    monkeypatch.setattr(self_paced, "minimize", lambda *a, **k: OptimizeResult(
+        x=np.array([np.log(shape / 3)]), success=False))
+    assert not teacher.update(np.array([0.04, 0.05]), np.array([50.0, 50.0]))
+    state = teacher.log_state()
+    assert (state["below_xi"], state["accepted"], state["rejected"]) == (2, 3, 1)
+    assert teacher.shape == shape

@@ -69,6 +69,7 @@ class PointTeacher(Curriculum):
         self.params = params
         self.current = params.initial
         self.accepted = 0
+        self.rejected = 0  # updates whose mean return did not exceed xi
         self._returns: list[float] = []
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -80,17 +81,21 @@ class PointTeacher(Curriculum):
             if float(np.mean(self._returns)) > self.params.xi:
                 self.current = max(self.current - self.params.step, self.params.floor)
                 self.accepted += 1
+            else:
+                self.rejected += 1
             self._returns = []
 
     def mean(self) -> float:
         return self.current
 
     def log_state(self) -> dict[str, float]:
-        return {"mean": self.current, "accepted": float(self.accepted)}
+        return {"mean": self.current, "accepted": float(self.accepted), "rejected": float(self.rejected)}
 
     def state_dict(self) -> dict[str, Any]:
-        return {"current": self.current, "accepted": self.accepted, "returns": list(self._returns)}
+        return {"current": self.current, "accepted": self.accepted, "rejected": self.rejected,
+                "returns": list(self._returns)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.current, self.accepted = state["current"], state["accepted"]
+        self.rejected = state.get("rejected", 0)  # checkpoints written before it was counted
         self._returns = list(state["returns"])

@@ -80,6 +80,7 @@ class SelfPacedGamma(Curriculum):
         self.accepted = 0  # accepted updates so far
         self.attempts = 0  # updates solved (performance reached xi)
         self.updates = 0  # times M pairs were collected
+        self.below_xi = 0  # updates not tried: the performance estimate was below xi
         self.last_accepted = False
         self._values: list[float] = []
         self._returns: list[float] = []
@@ -100,17 +101,21 @@ class SelfPacedGamma(Curriculum):
         return self.shape / self.params.rate
 
     def log_state(self) -> dict[str, float]:
+        """The state, and the update attempts so far (cumulative counts: an iteration whose count rose
+        had that event): accepted, rejected (solved but not taken), below_xi (not tried)."""
         return {
             "shape": float(self.shape),
             "mean": self.mean(),
             "accepted": float(self.accepted),
+            "rejected": float(self.attempts - self.accepted),
+            "below_xi": float(self.below_xi),
             "target_reached": float(self.target_reached),
         }
 
     def state_dict(self) -> dict[str, Any]:
         return {
             "shape": self.shape, "target_reached": self.target_reached, "accepted": self.accepted,
-            "attempts": self.attempts, "updates": self.updates,
+            "attempts": self.attempts, "updates": self.updates, "below_xi": self.below_xi,
             "last_accepted": self.last_accepted,
             "values": list(self._values), "returns": list(self._returns),
         }
@@ -119,6 +124,7 @@ class SelfPacedGamma(Curriculum):
         self.shape, self.target_reached = state["shape"], state["target_reached"]
         self.accepted, self.attempts = state["accepted"], state["attempts"]
         self.updates, self.last_accepted = state["updates"], state["last_accepted"]
+        self.below_xi = state.get("below_xi", 0)  # checkpoints written before it was counted
         self._values, self._returns = list(state["values"]), list(state["returns"])
 
     # --- the teacher -------------------------------------------------------------------------------
@@ -136,7 +142,10 @@ class SelfPacedGamma(Curriculum):
         """One teacher step from M pairs; True when the distribution moved."""
         self.updates += 1
         p = self.params
-        if self.target_reached or float(np.mean(returns)) < p.xi:
+        if self.target_reached:
+            return False
+        if float(np.mean(returns)) < p.xi:
+            self.below_xi += 1
             return False
         self.attempts += 1
         rate, old = p.rate, self.shape
