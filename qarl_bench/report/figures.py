@@ -33,6 +33,10 @@ STYLE = {
 }
 CURVE_METRICS = ("return/nominal", "return/adversary")
 CURRICULUM_METRICS = ("curriculum/mean", "force/budget")
+# The teachers' update attempts, cumulative counts: marked on the curriculum's mean where they rose.
+ATTEMPT_MARKERS = (("curriculum/accepted", "accepted", dict(marker="^", s=22)),
+                   ("curriculum/rejected", "rejected", dict(marker="x", s=26)),
+                   ("curriculum/below_xi", "below xi", dict(marker="o", s=16, facecolors="none")))
 
 
 def file_name(*parts: str) -> str:
@@ -104,7 +108,10 @@ def _curve_matrix(ctx, env, alg, metric):
     return np.array(iterations), x, values
 
 
-def _lines_figure(ctx, env, metrics, key, x_label, use_steps, title, caption_head):
+def _lines_figure(ctx, env, metrics, key, x_label, use_steps, title, caption_head, decorate=None,
+                  caption_tail=None):
+    """One panel per metric, one line per algorithm; ``decorate(ax, metric, alg, iterations, centre,
+    colour)`` may draw more on a panel, ``caption_tail()`` (called after drawing) ends the caption."""
     colours = _colours(ctx)
     cells = {}
     for metric in metrics:
@@ -129,12 +136,14 @@ def _lines_figure(ctx, env, metrics, key, x_label, use_steps, title, caption_hea
             centre, low, high = band(ctx, values, bootstrap, key, env, metric, alg)
             ax.plot(x, centre, color=colours[alg], label=alg, linewidth=1.4)
             ax.fill_between(x, low, high, color=colours[alg], alpha=0.2, linewidth=0)
+            if decorate is not None:
+                decorate(ax, metric, alg, iterations, centre, colours[alg])
         ax.set_title(metric)
         ax.set_xlabel(x_label)
         ax.legend(loc="best")
     fig.suptitle(f"{title}: {env}")
     caption = f"{caption_head} in {env}: mean over seeds; {_band_words(ctx, bootstrap)}; " \
-              f"{_seeds_words(counts)}."
+              f"{_seeds_words(counts)}." + (caption_tail() if caption_tail is not None else "")
     return Figure(file_name(key, env), f"{title}: {env}", caption, _png(fig, ctx.config.dpi))
 
 
@@ -150,12 +159,47 @@ def curves(ctx: ReportContext) -> list[Figure]:
     return out
 
 
+def attempt_events(ctx: ReportContext, env: str, alg: str, metric: str) -> dict[int, int]:
+    """iteration -> number of seeds whose cumulative count ``metric`` rose at that iteration."""
+    found = _curve_matrix(ctx, env, alg, metric)
+    if found is None:
+        return {}
+    iterations, _, values = found
+    filled = np.nan_to_num(values, nan=0.0)
+    rises = np.diff(np.maximum.accumulate(filled, axis=1), axis=1, prepend=0.0) > 0
+    return {int(it): int(n) for it, n in zip(iterations, rises.sum(0), strict=True) if n}
+
+
 def curriculum(ctx: ReportContext) -> list[Figure]:
     out = []
     for env in ctx.data.environments():
+        totals: dict[str, dict[str, int]] = {}
+
+        def decorate(ax, metric, alg, iterations, centre, colour, env=env, totals=totals):
+            if metric != "curriculum/mean":
+                return
+            at = {int(it): float(c) for it, c in zip(iterations, centre, strict=True)}
+            for event, word, style in ATTEMPT_MARKERS:
+                events = attempt_events(ctx, env, alg, event)
+                if not events:
+                    continue
+                totals.setdefault(alg, {})[word] = sum(events.values())
+                xs = sorted(i for i in events if i in at)
+                ax.scatter(xs, [at[i] for i in xs], color=colour, linewidths=1.0, zorder=3, **style)
+
+        def tail(totals=totals) -> str:
+            if not totals:
+                return ""
+            words = "; ".join(f"{alg} " + ", ".join(f"{n} {w}" for w, n in counts.items())
+                              for alg, counts in totals.items())
+            return (" Markers on the mean: the teacher's update attempts, at the iterations where a "
+                    "seed made one: ^ accepted, x rejected, o not tried (the return was below xi); "
+                    f"over all seeds: {words}.")
+
         f = _lines_figure(ctx, env, CURRICULUM_METRICS, "curriculum", "iteration", False,
                           "Curriculum progress",
-                          "The curriculum's mean value (temperature) or force budget per iteration")
+                          "The curriculum's mean value (temperature) or force budget per iteration",
+                          decorate=decorate, caption_tail=tail)
         if f is not None:
             out.append(f)
     return out

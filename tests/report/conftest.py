@@ -98,6 +98,10 @@ def write_store(path, suite="mujoco", profile="quick", report=None, envs=ENVS):
                         curve["return/adversary"] = 8.0 * it + seed
                     if alg == "qarl":
                         curve["curriculum/mean"] = 0.05 - 0.01 * it
+                        # the teacher's attempts, cumulative: accepted at 1 and 3, rejected at 2
+                        curve["curriculum/accepted"] = float((it >= 1) + (it >= 3))
+                        curve["curriculum/rejected"] = float(it >= 2)
+                        curve["curriculum/below_xi"] = 0.0
                     for metric, value in curve.items():
                         db.execute("INSERT INTO curves VALUES (?,?,?,?,?,?,?)",
                                    (tid, it, 1000 * (it + 1), 300 * (it + 1), 3.0 * it, metric,
