@@ -2,7 +2,8 @@
 
 Task ``quadruped/reach_goal``: the suite's quadruped model (floor enlarged) with a goal sphere at
 (10, 0) and, for show, the wind patch; the quadruped starts at the origin, upright, with a random
-heading. Observation: the suite quadruped's (egocentric_state, torso_velocity, torso_upright, imu,
+heading (the presets start it at the model's initial pose instead, facing the goal: option
+``start``). Observation: the suite quadruped's (egocentric_state, torso_velocity, torso_upright, imu,
 force_torque) then ``goal``, the goal's position in the torso frame. Reward per step:
 ``upright * 5 * exp(-0.2 * d)``, with ``upright`` the suite's upright reward in [0, 1] and ``d`` the
 horizontal distance from the torso to the goal. Success: final ``d`` < 1 m (``success()``).
@@ -32,6 +33,7 @@ GOAL = (10.0, 0.0)
 WIND_PATCH = (4.0, 8.0)
 WIND_TOTAL = 600.0  # N, the paper's wind at adversary action +1
 SUCCESS_DISTANCE = 1.0
+REWARD_SCALE = 5.0  # the reward per step at the goal, upright
 
 
 def _model_xml() -> bytes:
@@ -55,6 +57,13 @@ def upright_start(task: base.Task, physics) -> None:
     base.Task.initialize_episode(task, physics)
 
 
+def initial_start(task: base.Task, physics) -> None:
+    """Start at the model's initial pose: upright at the origin, facing +x (toward the goal of the
+    navigation task), every joint at its reference position, at rest; the same state every episode.
+    This is how the QARL code starts its quadruped tasks (it skips the suite's random orientation)."""
+    base.Task.initialize_episode(task, physics)  # the physics was reset to qpos0 just before
+
+
 class ReachGoal(base.Task):
     """Walk to the goal sphere; reward falls off exponentially with the distance to it."""
 
@@ -69,7 +78,7 @@ class ReachGoal(base.Task):
         return obs
 
     def get_reward(self, physics):
-        return quadruped._upright_reward(physics) * 5.0 * np.exp(-0.2 * goal_distance(physics))
+        return quadruped._upright_reward(physics) * REWARD_SCALE * np.exp(-0.2 * goal_distance(physics))
 
 
 def goal_distance(physics) -> float:

@@ -9,6 +9,7 @@ from functools import cached_property
 from typing import Any
 
 from qarl_bench.api import EnvironmentDecl
+from qarl_bench.errors import Problem
 
 TRIAL_FORMAT = 1  # bump when the meaning of a stored trial changes
 
@@ -102,6 +103,7 @@ class Plan:
     resolved: dict[str, Any]
     trials: tuple[Trial, ...]
     overrides: tuple[str, ...] = ()  # the command line's --set KEY=VALUE, in order
+    warnings: tuple[Problem, ...] = ()  # located, like errors, but the suite still runs
 
     def totals(self) -> dict[str, int]:
         keys = ("env_steps", "updates", "eval_env_steps")
