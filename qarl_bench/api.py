@@ -16,13 +16,45 @@ from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PositiveFloat,
+    PositiveInt,
+    SerializerFunctionWrapHandler,
+    model_serializer,
+)
+
+OMIT_AT_DEFAULT = "omit_at_default"
+
+
+def added_option(default: Any, description: str, **kwargs: Any) -> Any:
+    """A field added after trials were stored: at its default it is left out of dumps.
+
+    Trial ids hash the dumped parameters, environment and evaluation; a new option whose default
+    keeps the old behaviour must not change the id of a trial that does not set it (old run folders
+    resume), so only a value other than the default enters the dump.
+    """
+    return Field(default, description=description, json_schema_extra={OMIT_AT_DEFAULT: True},
+                 **kwargs)
 
 
 class Params(BaseModel):
     """Base of every component's parameter model: unknown keys are errors, values are immutable."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @model_serializer(mode="wrap")
+    def _omit_added_defaults(self, handler: SerializerFunctionWrapHandler) -> Any:
+        data = handler(self)
+        if isinstance(data, dict):
+            for name, info in type(self).model_fields.items():
+                extra = info.json_schema_extra
+                if isinstance(extra, dict) and extra.get(OMIT_AT_DEFAULT) and name in data \
+                        and getattr(self, name) == info.default:
+                    del data[name]
+        return data
 
 
 class NoParams(Params):
@@ -129,6 +161,12 @@ class PerturbationDecl(Params):
     )
     range: tuple[float, float] = Field(description="inclusive [low, high] of the evaluated values")
     points: int = Field(11, ge=1, description="number of values, both ends included")
+    recompute_constants: bool = added_option(
+        True, "mass and field: recompute MuJoCo's derived constants (mj_setConst: subtree masses, "
+        "inverse weights...) after the change, so the model is consistent; false: write the value "
+        "alone, as the QARL authors' code does, so e.g. the subtreelinvel sensor that the cheetah, "
+        "walker and hopper speed rewards read still divides by the nominal subtree mass"
+    )
 
     def values(self) -> np.ndarray:
         return np.linspace(self.range[0], self.range[1], self.points)

@@ -14,7 +14,9 @@ Kinds (``PerturbationDecl.kind``):
 ``mode="absolute"`` sets the value itself; ``mode="scale"`` multiplies the nominal value (for
 ``friction`` over all geoms, each geom's own nominal). Nominal values are those of the loaded model.
 After a mass change ``mj_setConst`` recomputes the derived constants (subtree masses, inverse weights,
-``actuator_acc0``...) so the simulation is consistent with the new mass. ``restore()`` copies back a
+``actuator_acc0``...) so the simulation is consistent with the new mass; ``recompute_constants=False``
+skips it, as the QARL authors' code does (the dynamics use the new mass, sensors that read the
+constants, such as ``subtreelinvel``, the nominal subtree mass). ``restore()`` copies back a
 snapshot, taken at load, of every float array of the model, so nothing computed from a perturbed value
 survives it: a restored model is bit for bit the loaded one.
 """
@@ -251,7 +253,7 @@ class Perturbations:
                 self._set_option(decl.field, float(value))
             else:
                 self._setters[name](float(value))
-            set_const |= decl.kind in ("mass", "field")
+            set_const |= decl.kind in ("mass", "field") and decl.recompute_constants
             self.dirty = True
         if set_const:
             mujoco.mj_setConst(self.model, self._scratch)

@@ -18,6 +18,8 @@ def trajectory(env, seed=5, steps=40):
 
 ROBUSTNESS = {
     "torso_mass": {"kind": "mass", "body": "torso", "inertia": False, "range": [3, 9]},
+    "torso_mass_authors": {"kind": "mass", "body": "torso", "inertia": False, "range": [3, 9],
+                           "recompute_constants": False},
     "torso_mass_inertia": {"kind": "mass", "body": "torso", "inertia": True, "mode": "scale",
                            "range": [0.5, 1.5]},
     "feet_mass": {"kind": "mass", "bodies": ["bfoot", "ffoot"], "inertia": False,
@@ -91,6 +93,32 @@ def test_mass_perturbation_updates_the_derived_constants(cheetah):
     assert cheetah.model.body_subtreemass[0] == pytest.approx(subtree0 + 9.0 - 6.2502, abs=1e-3)
     cheetah.restore()
     assert cheetah.model.body_subtreemass[0] == subtree0
+
+
+def test_without_recomputed_constants_only_the_mass_changes(cheetah):
+    """The QARL authors' perturbation: body_mass alone, the subtree masses stay nominal, so the
+    subtreelinvel sensor the speed rewards read overstates a heavier torso's speed."""
+    m = cheetah.model
+    subtree0, invweight0 = m.body_subtreemass.copy(), m.dof_invweight0.copy()
+    nominal = trajectory(cheetah)
+    cheetah.perturb({"torso_mass_authors": 9.0})
+    assert m.body_mass[1] == 9.0
+    np.testing.assert_array_equal(m.body_subtreemass, subtree0)
+    np.testing.assert_array_equal(m.dof_invweight0, invweight0)
+    assert not np.array_equal(trajectory(cheetah), nominal)  # the dynamics do use the new mass
+    cheetah.restore()
+    np.testing.assert_array_equal(trajectory(cheetah), nominal)
+
+
+def test_an_added_option_at_its_default_stays_out_of_the_dump():
+    """Trial ids hash the dumped declaration: an option added later must not change them."""
+    from qarl_bench.api import PerturbationDecl
+
+    plain = PerturbationDecl.model_validate(ROBUSTNESS["torso_mass"])
+    assert "recompute_constants" not in plain.model_dump(mode="json")
+    authors = PerturbationDecl.model_validate(ROBUSTNESS["torso_mass_authors"])
+    assert authors.model_dump(mode="json")["recompute_constants"] is False
+    assert PerturbationDecl.model_validate(authors.model_dump(mode="json")) == authors
 
 
 def test_reset_alone_does_not_restore_so_restore_must(cheetah):
