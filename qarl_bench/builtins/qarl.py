@@ -5,21 +5,29 @@ adversary, and the temperature is appended to both players' observations.
 Each iteration draws N = episodes_per_phase temperatures per seed; episode i of the adversary phase
 and episode i of the protagonist phase both use temperature i, and all their (temperature,
 discounted protagonist return) pairs go to the seed's curriculum. At evaluation the protagonist sees
-temperature 0 and the adversary plays at its curriculum's current mean temperature.
+temperature 0; the adversary plays at its curriculum's current mean temperature on the learning curve
+and, by default, in the final evaluation (``final_adversary_temperature: zero`` gives it 0 there, as
+the authors' code does).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities, CurriculumContext
+from qarl_bench.api import (
+    AgentContext,
+    AlgorithmComponent,
+    Capabilities,
+    CurriculumContext,
+    added_option,
+)
 from qarl_bench.builtins.curricula import SelfPacedGamma, SelfPacedGammaParams
 from qarl_bench.builtins.rarl import RARLParams
 from qarl_bench.hookspecs import hookimpl
-from qarl_bench.sac.agent import EpisodePlan, TwoPhaseAgent
+from qarl_bench.sac.agent import EpisodePlan, SACPolicy, TwoPhaseAgent
 from qarl_bench.sac.engine import PhaseResult
 from qarl_bench.sac.seeding import load_numpy_states, numpy_states, numpy_streams
 
@@ -30,6 +38,11 @@ class QARLParams(RARLParams):
     homogeneous: bool = Field(
         False, description="the protagonist also plays at the curriculum's temperature instead of "
         "learning its own (the paper's homogeneous QRE ablation)"
+    )
+    final_adversary_temperature: Literal["curriculum-mean", "zero"] = added_option(
+        "curriculum-mean", "the temperature the adversary sees in the final evaluation (the learning "
+        "curve always uses the curriculum's mean): the mean its curriculum reached, the level it was "
+        "trained at; or 0, the fully rational adversary the authors' code evaluates against"
     )
 
 
@@ -74,7 +87,18 @@ class QARLAgent(TwoPhaseAgent):
         return np.zeros(self.k)
 
     def adversary_extra(self) -> np.ndarray:
+        if self.params.final_adversary_temperature == "zero":
+            return np.zeros(self.k)
+        return self.curriculum_mean()
+
+    def curriculum_mean(self) -> np.ndarray:
         return np.array([c.mean() for c in self.curricula])
+
+    def curve_adversary(self) -> SACPolicy | None:
+        if self.adversary_player is None:
+            return None
+        return SACPolicy(self.adversary_player, self.evaluation_rngs["adversary"],
+                         self.curriculum_mean)
 
     def extra_state(self) -> dict[str, Any]:
         return {

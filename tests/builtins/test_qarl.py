@@ -112,6 +112,18 @@ def test_evaluation_appends_zero_for_the_protagonist_and_the_mean_for_the_advers
     assert returns.shape == (2, 2)
 
 
+def test_final_adversary_temperature_zero_changes_only_the_final_evaluation():
+    """The authors' final evaluation: the adversary sees temperature 0; the curve keeps the mean."""
+    agent = QARLAgent(QARLParams(**SMALL, final_adversary_temperature="zero"),
+                      toy_context(seeds=[0, 1], curriculum=Spy))
+    obs = np.array([[0.2], [-0.4]])
+    final = agent.adversary_player.act(torch.tensor([[0.2, 0.0], [-0.4, 0.0]]), None).numpy()
+    curve = agent.adversary_player.act(torch.tensor([[0.2, 0.02], [-0.4, 0.02]]), None).numpy()
+    assert np.allclose(agent.adversary().act(obs, True), final)
+    assert np.allclose(agent.curve_adversary().act(obs, True), curve)
+    assert "final_adversary_temperature" not in QARLParams().model_dump()
+
+
 def test_homogeneous_protagonist_plays_at_the_curriculum_temperature():
     agent = QARLAgent(QARLParams(**SMALL, homogeneous=True),
                       toy_context(seeds=[0], episodes=N, horizon=H, curriculum=Spy))
