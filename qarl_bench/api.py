@@ -76,6 +76,7 @@ class EnvSpec:
     horizon: int
     gamma: float
     adversary_axes: tuple[str, ...] = ()  # "body:axis" per adversary dimension, in action order
+    adversary_bounds: tuple[float, ...] = ()  # the bound of each adversary dimension (N or N m)
     terminates_early: bool = False  # episodes may end before the horizon (e.g. quadruped upright <= 0)
 
 

@@ -7,9 +7,12 @@ deterministic actors) are described in ``qarl_bench.sac.mixedne``."""
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.errors import UserError
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac.agent import SACFamilyAgent, SACPolicy
 from qarl_bench.sac.learner import SACParams
@@ -39,6 +42,22 @@ class MixedNEParams(SACParams):
         0.999, ge=0, lt=1, description="decay of the RMSProp preconditioner's mean square"
     )
     rms_eps: PositiveFloat = Field(1e-8, description="the RMSProp preconditioner's epsilon")
+    adversary_bound: Literal["unit", "task"] = added_option(
+        "unit", "the range of the adversary's action before mixing: unit, [-1, 1] like the "
+        "protagonist's (so it moves the executed action by at most delta); task, the task's force "
+        "bound (its first adversary dimension's), as the authors' code does (e.g. +-10 on "
+        "quadruped, +-0.005 on ball_in_cup)"
+    )
+    update_order: Literal["simultaneous", "sequential"] = added_option(
+        "simultaneous", "simultaneous: the critic's step, then both actors from one gradient "
+        "(gradient play); sequential, the authors' order: the protagonist's step, the adversary's "
+        "against the updated protagonist, then the critic's"
+    )
+    noise_schedule: Literal["per-step", "compounded"] = added_option(
+        "per-step", "per-step: the thermal noise decays by (1 - sgld_noise_decay) per actor step; "
+        "compounded, the authors' code: its base is also decayed by (1 - sgld_noise_decay) to the "
+        "half of the updates done, so the two decays multiply"
+    )
 
 
 class MixedNEAgent(SACFamilyAgent):
@@ -50,8 +69,19 @@ class MixedNEAgent(SACFamilyAgent):
             self.core, self.seeds, delta=params.delta, exploration=params.exploration,
             lr=params.sgld_lr, noise=params.sgld_noise, lr_decay=params.sgld_lr_decay,
             noise_decay=params.sgld_noise_decay, rms_decay=params.rms_decay,
-            rms_eps=params.rms_eps,
+            rms_eps=params.rms_eps, adversary_scale=self.adversary_scale(params, ctx),
+            sequential=params.update_order == "sequential",
+            compounded_noise=params.noise_schedule == "compounded",
         )
+
+    @staticmethod
+    def adversary_scale(params: MixedNEParams, ctx: AgentContext) -> float:
+        if params.adversary_bound == "unit":
+            return 1.0
+        if not ctx.spec.adversary_bounds:
+            raise UserError("mixedne-ld's adversary_bound 'task' needs an environment with a force "
+                            "adversary (adversary:) to take the bound from")
+        return float(ctx.spec.adversary_bounds[0])
 
     def train_iteration(self, iteration: int) -> list[dict[str, float]]:
         result = self.phase("protagonist", adversary=False)

@@ -53,6 +53,8 @@ class MujocoTwoPlayerEnv(TwoPlayerEnv):
             horizon=self.horizon,
             gamma=decl.gamma,
             adversary_axes=tuple(axes),
+            adversary_bounds=(tuple(float(b) for b in self.forces.scale)
+                              if self.forces and self.forces.dim == len(axes) else ()),
             terminates_early=terminates_early,
         )
         self._t = 0

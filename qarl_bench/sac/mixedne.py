@@ -77,8 +77,16 @@ class MixedNELearner:
         noise_decay: float,
         rms_decay: float,
         rms_eps: float,
+        adversary_scale: float = 1.0,
+        sequential: bool = False,
+        compounded_noise: bool = False,
     ):
         self.core, self.delta, self.exploration = core, delta, exploration
+        # The adversary's actions in [-1, 1] are scaled by adversary_scale (the authors' code: the
+        # task's force bound), so executed actions may leave [-1, 1]: noise clips to the reachable box.
+        self.adversary_scale, self.sequential = adversary_scale, sequential
+        self.limit = 1.0 if adversary_scale == 1.0 else (1.0 - delta) + delta * adversary_scale
+        self.compounded_noise, self.noise, self.noise_decay = compounded_noise, noise, noise_decay
         self.params, self.role, self.device = core.params, core.role, core.device
         self.obs_dim, self.act_dim, self.k = core.obs_dim, core.act_dim, core.k
         p = core.params
@@ -108,6 +116,8 @@ class MixedNELearner:
         return self.core.updates
 
     def mix(self, protagonist: torch.Tensor, adversary: torch.Tensor) -> torch.Tensor:
+        if self.adversary_scale != 1.0:
+            adversary = self.adversary_scale * adversary
         return (1.0 - self.delta) * protagonist + self.delta * adversary
 
     def action_noise(self, steps: int) -> torch.Tensor:
@@ -123,7 +133,7 @@ class MixedNELearner:
         with self.core.autocast():
             a = self.mix(self.core.actor(x), self.adversary_actor(x)).squeeze(1)
         if noise is not None:
-            a = (a + self.exploration * noise).clamp(-1.0, 1.0)
+            a = (a + self.exploration * noise).clamp(-self.limit, self.limit)
         return a
 
     def observe(self, rows: torch.Tensor) -> None:
@@ -145,9 +155,35 @@ class MixedNELearner:
         return batch.reward + core.gamma * (1.0 - batch.done) * next_q.float()
 
     def update(self, actors: bool = True) -> None:
-        """One critic step on the mixed action; then (if ``actors``) one SGLD step of each actor."""
+        """One critic step on the mixed action; then (if ``actors``) one SGLD step of each actor.
+
+        Sequential (the authors' order): the protagonist's step, the adversary's step against the
+        updated protagonist, then the critic's step.
+        """
         core, p = self.core, self.params
         batch = core.buffer.sample(p.batch_size, core.update_rng)
+        if self.compounded_noise:
+            self.compound_noise()
+        if self.sequential:
+            if actors:
+                self.sequential_actor_steps(batch)
+            self.critic_step(batch)
+        else:
+            self.critic_step(batch)
+            if actors:
+                self.simultaneous_actor_steps(batch)
+        self.soft_update()
+
+    def compound_noise(self) -> None:
+        """The authors' thermal noise: each step's base noise is itself decayed, by (1 - decay) to
+        the half of the updates before the previous one, and the optimiser decays it per step again."""
+        base = self.noise * (1.0 - self.noise_decay) ** (max(self.core.updates - 1, 0) / 2)
+        for opt in (self.core.actor_opt, self.adversary_opt):
+            for group in opt.param_groups:
+                group["noise"] = base
+
+    def critic_step(self, batch: Batch) -> None:
+        core = self.core
         target = self.bootstrap(batch)
         with core.autocast():
             q = core.critic(batch.obs, batch.action)
@@ -158,24 +194,45 @@ class MixedNELearner:
         core._log("loss/critic", critic_loss.detach())
         core._log("q", q.detach().mean(dim=(1, 2)))
 
-        if actors:
-            core.critic.requires_grad_(False)
+    def simultaneous_actor_steps(self, batch: Batch) -> None:
+        """Both actors from one backward pass (the method's simultaneous gradient play)."""
+        core = self.core
+        core.critic.requires_grad_(False)
+        with core.autocast():
+            action = self.mix(core.actor(batch.obs), self.adversary_actor(batch.obs))
+            value = core.critic(batch.obs, action).min(dim=1).values.float().mean(dim=1)
+        core.actor_opt.zero_grad(set_to_none=True)
+        self.adversary_opt.zero_grad(set_to_none=True)
+        # One backward pass of -Q serves both: the protagonist descends -Q, and the adversary,
+        # which descends Q, takes the same gradient negated.
+        (-value).sum().backward()
+        for param in self.adversary_actor.parameters():
+            if param.grad is not None:
+                param.grad.neg_()
+        core.actor_opt.step()
+        self.adversary_opt.step()
+        core.critic.requires_grad_(True)
+        core._log("value/mixed", value.detach())
+
+    def sequential_actor_steps(self, batch: Batch) -> None:
+        """The protagonist ascends Q; then the adversary, against the updated protagonist, descends it."""
+        core = self.core
+        core.critic.requires_grad_(False)
+        for actor, opt, sign in ((core.actor, core.actor_opt, -1.0),
+                                 (self.adversary_actor, self.adversary_opt, 1.0)):
             with core.autocast():
                 action = self.mix(core.actor(batch.obs), self.adversary_actor(batch.obs))
                 value = core.critic(batch.obs, action).min(dim=1).values.float().mean(dim=1)
             core.actor_opt.zero_grad(set_to_none=True)
             self.adversary_opt.zero_grad(set_to_none=True)
-            # One backward pass of -Q serves both: the protagonist descends -Q, and the adversary,
-            # which descends Q, takes the same gradient negated.
-            (-value).sum().backward()
-            for param in self.adversary_actor.parameters():
-                if param.grad is not None:
-                    param.grad.neg_()
-            core.actor_opt.step()
-            self.adversary_opt.step()
-            core.critic.requires_grad_(True)
-            core._log("value/mixed", value.detach())
+            (sign * value).sum().backward()
+            opt.step()
+            if actor is core.actor:
+                core._log("value/mixed", value.detach())
+        core.critic.requires_grad_(True)
 
+    def soft_update(self) -> None:
+        core, p = self.core, self.params
         with torch.no_grad():
             for target_net, net in ((core.critic_target, core.critic),
                                     (self.protagonist_target, core.actor),

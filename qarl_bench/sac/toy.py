@@ -21,7 +21,8 @@ class PointMass(TwoPlayerEnv):
     ):
         self.spec = EnvSpec(
             obs_dim=1, protagonist_action_dim=1, adversary_action_dim=1, horizon=horizon,
-            gamma=gamma, adversary_axes=("point:x",), terminates_early=escape is not None,
+            gamma=gamma, adversary_axes=("point:x",), adversary_bounds=(bound,),
+            terminates_early=escape is not None,
         )
         self.bound, self.dt, self.escape = bound, dt, escape
         self.nominal_dt = dt

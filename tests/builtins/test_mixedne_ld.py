@@ -104,6 +104,45 @@ def test_sgld_anneals_and_is_logged():
     assert "loss/critic" in logs and "value/mixed" in logs
 
 
+def test_adversary_bound_task_scales_the_adversary_to_the_force_bound():
+    agent = make_agent(delta=0.3, adversary_bound="task")  # the toy's bound: 0.5
+    pair = agent.protagonist_player
+    obs = torch.linspace(-1, 1, 2)[:, None]
+    with torch.no_grad():
+        mixture = (0.7 * agent.core.actor.act(obs, None)
+                   + 0.3 * 0.5 * pair.adversary_actor.act(obs, None))
+    torch.testing.assert_close(pair.act(obs, None), mixture)
+    assert pair.limit == pytest.approx(0.85)
+
+
+def test_sequential_updates_move_the_adversary_against_the_updated_protagonist():
+    agent = make_agent(sgld_noise=0.0, actor_starts=10**6, update_order="sequential")
+    agent.train_iteration(0)
+    pair, core = agent.protagonist_player, agent.core
+    protagonist, adversary = copy.deepcopy(core.actor), copy.deepcopy(pair.adversary_actor)
+    critic = copy.deepcopy(core.critic)  # the actors step first, against this critic
+    rng = torch_states(core.update_rng)
+    pair.update(actors=True)
+    generators = [torch.Generator() for _ in rng]
+    load_torch_states(generators, rng)
+    batch = core.buffer.sample(agent.params.batch_size, generators)
+
+    def value(p, a):
+        with torch.no_grad():
+            return critic(batch.obs, pair.mix(p(batch.obs), a(batch.obs))).min(dim=1).values.mean(1)
+
+    assert (value(core.actor, adversary) > value(protagonist, adversary)).all()
+    assert (value(core.actor, pair.adversary_actor) < value(core.actor, adversary)).all()
+
+
+def test_compounded_noise_multiplies_the_two_decays():
+    agent = make_agent(noise_schedule="compounded")
+    logs = agent.train_iteration(0)[0]
+    updates = agent.counters()[0]["updates"]
+    base = 1e-3 * (1 - 5e-5) ** (max(updates - 2, 0) / 2)  # set before the last update
+    assert logs["sgld/noise"] == pytest.approx(base * (1 - 5e-5) ** updates, rel=1e-9)
+
+
 def test_a_seed_trains_the_same_alone_and_in_a_batch():
     together, alone = make_agent(seeds=(3, 4)), make_agent(seeds=(4,))
     for it in range(2):
