@@ -3,8 +3,9 @@ SAC; in training every executed action is attacked in action space (``qarl_bench
 starting from the protagonist's action, projected gradient steps descend its policy density (or its
 critic's value) inside an L2 (or L1) ball. The ball's radius is the curriculum: 0 for the first 20%
 of the iterations, then linear up to the target radius at 80%, then constant. The replay buffer keeps
-the protagonist's own action, so its critic learns what an intended action is worth under attack. One
-phase per iteration; evaluation plays the protagonist unattacked. Needs no force adversary."""
+the protagonist's own action, so its critic learns what an intended action is worth under attack
+(``stored_action: attacked`` keeps the executed one, as the authors' code does). One phase per
+iteration; evaluation plays the protagonist unattacked. Needs no force adversary."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 import torch
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac.agent import SACFamilyAgent
 from qarl_bench.sac.attack import attack, density_gradient, gradient_of
@@ -41,6 +42,11 @@ class CATParams(SACParams):
     ramp_start: float = Field(0.2, ge=0, le=1, description="share of iterations with radius 0")
     ramp_end: float = Field(
         0.8, ge=0, le=1, description="share of iterations after which the radius is the target"
+    )
+    stored_action: Literal["intended", "attacked"] = added_option(
+        "intended", "the action the replay buffer keeps: the protagonist's own (its critic values "
+        "intentions under attack), or the attacked, executed one (the authors' code, whose attack "
+        "adds to the stored action in place)"
     )
 
     @model_validator(mode="after")
@@ -92,7 +98,8 @@ class CATAgent(SACFamilyAgent):
         self.radius = radius_at(self.params, iteration, self.ctx.budget.iterations)
         self._moved.zero_()
         transform = self.attacked if self.radius > 0 else None
-        result = self.phase("protagonist", adversary=False, transform=transform)
+        result = self.phase("protagonist", adversary=False, transform=transform,
+                            store_executed=self.params.stored_action == "attacked")
         self.iterations_done += 1
         moved = (self._moved / result.env_steps).cpu().tolist()
         return [

@@ -129,6 +129,7 @@ class SACFamilyAgent(Agent):
         temperatures: np.ndarray | None = None,
         adversary_scale: float | np.ndarray = 1.0,
         transform: ActionTransform | None = None,
+        store_executed: bool = False,
     ) -> PhaseResult:
         """One training phase of ``episodes_per_phase`` episodes in which ``learner`` learns."""
         result = run_phase(
@@ -142,6 +143,7 @@ class SACFamilyAgent(Agent):
             temperatures=temperatures,
             adversary_scale=adversary_scale,
             transform=transform,
+            store_executed=store_executed,
         )
         self.env_steps += result.env_steps
         return result

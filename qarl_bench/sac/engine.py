@@ -74,6 +74,7 @@ def run_phase(
     adversary_scale: float | np.ndarray = 1.0,
     transform: ActionTransform | None = None,
     on_episode: Callable[[int, float, float, float], None] | None = None,
+    store_executed: bool = False,
 ) -> PhaseResult:
     """Run one phase of ``episodes * horizon`` steps in each of the K environments.
 
@@ -82,6 +83,8 @@ def run_phase(
     temperature when it does not learn its own; None: 0). adversary_scale: a number or
     (K, episodes) multiplying the adversary's action before the environment scales it to its bound.
     on_episode(seed index, value, return, discounted return) is called for each finished episode.
+    store_executed: the learner's transitions keep its action as ``transform`` changed it, instead of
+    the action it chose.
     """
     k, spec = len(envs), envs[0].spec
     horizon, gamma, steps = spec.horizon, spec.gamma, episodes * spec.horizon
@@ -139,6 +142,8 @@ def run_phase(
                 a_a = torch.erf(noise_a[:, t] / math.sqrt(2.0))
         own = a_p if learning is protagonist else a_a
         e_p, e_a = (a_p, a_a) if transform is None else transform(x_t, a_p, a_a, slot)
+        if store_executed:
+            own = e_p if learning is protagonist else e_a
         host = torch.cat([own, e_p] + ([] if e_a is None else [e_a]), dim=1).cpu().numpy()
         rows[:, expected_obs:at_reward] = host[:, :own_dim]
         executed = host[:, own_dim:].astype(np.float64)

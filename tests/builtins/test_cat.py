@@ -71,3 +71,15 @@ def test_evaluation_plays_the_protagonist_unattacked_and_there_is_no_adversary()
     player = agent.protagonist_player
     expected = player.act(torch.as_tensor(obs, dtype=torch.float32), None).numpy()
     np.testing.assert_allclose(agent.protagonist().act(obs, deterministic=True), expected, rtol=1e-6)
+
+
+def test_stored_action_attacked_keeps_the_executed_action():
+    agent = make_agent(radius=0.3, stored_action="attacked")
+    steps = 20
+    for it in range(10):
+        agent.train_iteration(it)
+    executed = np.array([env.actions[-steps:] for env in agent.envs], dtype=np.float32)
+    buffer = agent.protagonist_player.buffer
+    stored = buffer.data[:, buffer.size - steps : buffer.size, 1].numpy()
+    np.testing.assert_array_equal(stored, executed)
+    assert "stored_action" not in CATParams().model_dump()
