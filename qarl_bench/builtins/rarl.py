@@ -4,9 +4,9 @@ other frozen."""
 
 from __future__ import annotations
 
-from pydantic import Field, PositiveFloat
+from pydantic import Field, PositiveFloat, PositiveInt
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac.agent import EpisodePlan, TwoPhaseAgent
 from qarl_bench.sac.learner import SACParams
@@ -18,6 +18,10 @@ class RARLParams(SACParams):
     train_force_scale: PositiveFloat = Field(
         1.0, le=1.0, description="share of the force bound the adversary may use in training "
         "(evaluation always uses the whole bound; the original RARL trained at 0.25)"
+    )
+    adversary_hidden: tuple[PositiveInt, ...] | None = added_option(
+        None, "hidden layer widths of the adversary's actor and critics (None: hidden, the "
+        "protagonist's); the authors' RARL gives the quadruped adversary (64, 64, 64)"
     )
 
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, PositiveInt
 
-from qarl_bench.api import Params
+from qarl_bench.api import Params, added_option
 
 
 class ReportConfig(Params):
@@ -14,6 +16,11 @@ class ReportConfig(Params):
         "sac",
         description="algorithm label that scores are normalised to (its mean nominal return per "
         "environment) and that the probability of improvement compares against",
+    )
+    normalise: Literal["nominal", "same-measure"] = added_option(
+        "nominal", "what the normalised table divides each measure by: the reference's mean "
+        "nominal return (one scale per environment for every measure), or the reference's mean of "
+        "the same measure (e.g. sweep mean by the reference's sweep mean: relative robustness)"
     )
     metric: str = Field("iqm", description="the aggregate over seeds shown in the tables (a metric)")
     cvar: float = Field(0.1, gt=0, le=1, description="CVaR level: the worst fraction of points averaged")

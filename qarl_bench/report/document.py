@@ -208,19 +208,25 @@ def comparison(ctx: ReportContext) -> Section:
         f"environment, averaged over environments ('all'); {_ci_words(ctx)} (both sides "
         "resampled). 0.5 means no difference.",
         ["algorithm", "environment", *(m.label for m in measures)], rows, 2)
-    # Normalised: every measure divided by the reference's mean nominal return per environment.
-    reference = data.matrix(ref, envs, measures[0].score)
+    # Normalised: every measure divided by the reference's mean nominal return per environment, or
+    # (normalise: same-measure) by the reference's mean of that measure.
+    nominal = data.matrix(ref, envs, measures[0].score)
+    same = c.normalise == "same-measure"
+    references = {m.key: data.matrix(ref, envs, m.score) if same else nominal for m in measures}
     norm_rows = []
     for alg in data.algorithms():
         cells = []
         for m in measures:
-            scores = aggregate.normalise({alg: data.matrix(alg, envs, m.score)}, reference)[alg]
+            scores = aggregate.normalise({alg: data.matrix(alg, envs, m.score)},
+                                         references[m.key])[alg]
             iv = ctx.interval(scores, ctx.metric, "normalised", alg, m.key)
             cells.append(DASH if iv.n == 0 else f"{fmt(iv, 2)} ({iv.n_tasks} env, n={iv.n})")
         norm_rows.append([alg, *cells])
+    divisor = (f"{ref}'s mean of the same measure in its environment (normalise: same-measure)"
+               if same else f"{ref}'s mean nominal return in its environment")
     norm = _table(
         "normalised", f"Scores normalised to {ref}",
-        f"Each score divided by {ref}'s mean nominal return in its environment, then {c.metric} "
+        f"Each score divided by {divisor}, then {c.metric} "
         f"over all (seed, environment) scores pooled, {_ci_words(ctx)} within each environment. "
         "n counts the scores.", ["algorithm", *(m.label for m in measures)], norm_rows, 1)
     tables = tuple(t for t in (poi, norm) if t is not None)

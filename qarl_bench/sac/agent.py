@@ -95,7 +95,10 @@ class SACFamilyAgent(Agent):
         obs_dim = self.spec.obs_dim + obs_extra
 
         def player(role: str, act_dim: int, learns: bool) -> SAC:
-            return SAC(params, obs_dim=obs_dim, act_dim=act_dim, seeds=self.seeds, role=role,
+            own = params
+            if role == "adversary" and getattr(params, "adversary_hidden", None) is not None:
+                own = params.model_copy(update={"hidden": params.adversary_hidden})
+            return SAC(own, obs_dim=obs_dim, act_dim=act_dim, seeds=self.seeds, role=role,
                        gamma=self.spec.gamma, capacity=max(capacity, 1), device=self.device,
                        precision=precision, learn_temperature=learns)
 

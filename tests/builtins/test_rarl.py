@@ -86,3 +86,15 @@ def test_checkpoint_of_other_seeds_is_refused():
     b = RARLAgent(RARLParams(**SMALL), toy_context(seeds=[0, 2]))
     with pytest.raises(ValueError, match="seeds"):
         b.load_state_dict(a.state_dict())
+
+
+def test_adversary_hidden_sizes_only_the_adversary():
+    agent = RARLAgent(RARLParams(**SMALL, adversary_hidden=(8, 8, 8)), toy_context(seeds=[0]))
+
+    def widths(net):
+        return [p.shape[-1] for name, p in net.named_parameters() if "bias" in name]
+
+    assert widths(agent.protagonist_player.actor)[:2] == [16, 16]
+    assert widths(agent.adversary_player.actor)[:3] == [8, 8, 8]
+    assert widths(agent.adversary_player.critic)[:3] == [8, 8, 8]
+    assert "adversary_hidden" not in RARLParams().model_dump()

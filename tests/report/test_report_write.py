@@ -259,3 +259,16 @@ def test_numbers_keep_their_significant_digits():
     assert fmt(Interval(0.0, 0.0, 0.0, 2, 1)) == "0.0 [0.0, 0.0]"
     assert fmt(Interval(0.5, 0.25, 0.75, 4, 1), 2, n=5) == "0.50 [0.25, 0.75] (n=4)"
     assert fmt(Interval(float("nan"), float("nan"), float("nan"), 0, 0)) == "–"
+
+
+def test_normalise_same_measure_divides_each_measure_by_the_references_own(
+        shared_run_dir, registry, tmp_path):
+    """Every measure of the reference itself scores about 1, and the caption says which scale."""
+    write_report([shared_run_dir], tmp_path, ReportConfig(bootstrap=100, normalise="same-measure",
+                                                          formats=("markdown",)), registry=registry)
+    md = (tmp_path / "index.md").read_text()
+    table = md_table(md, "Scores normalised to sac")
+    sac = md_row(table, "sac")
+    filled = [c for c in sac[1:] if c != "—" and c != "-"]
+    assert filled and all(c.startswith("1.00 [") for c in filled), sac
+    assert "mean of the same measure" in md and "normalise: same-measure" in md
