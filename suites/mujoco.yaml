@@ -58,7 +58,67 @@ evaluation:
 report: {reference: sac}
 
 profiles:
-  paper: {}
+  # The authors' protocol where it differs from our defaults (docs/paper-protocol.md, row by row):
+  # stochastic evaluation; masses written without recomputing MuJoCo's derived constants; two
+  # masses each on acrobot and ball_in_cup; QARL's final adversary at temperature 0; RARL's
+  # quadruped adversary of 64 units; MixedNE-LD's and CAT's released variants; scores relative to
+  # SAC's value of the same measure.
+  paper:
+    evaluation: {deterministic: false}
+    report: {normalise: same-measure}
+    environments:
+      - {preset: cheetah-run, robustness: {torso_mass: {recompute_constants: false}}}
+      - {preset: walker-walk, robustness: {torso_mass: {recompute_constants: false}}}
+      - {preset: walker-run, robustness: {torso_mass: {recompute_constants: false}}}
+      - {preset: hopper-hop, robustness: {torso_mass: {recompute_constants: false}}}
+      - {preset: cartpole-balance, robustness: {pole_mass: {recompute_constants: false},
+                                                cart_mass: {recompute_constants: false}}}
+      - {preset: cartpole-balance_sparse, robustness: {pole_mass: {recompute_constants: false},
+                                                       cart_mass: {recompute_constants: false}}}
+      - {preset: cartpole-swingup, robustness: {pole_mass: {recompute_constants: false},
+                                                cart_mass: {recompute_constants: false}}}
+      - {preset: cartpole-swingup_sparse, robustness: {pole_mass: {recompute_constants: false},
+                                                       cart_mass: {recompute_constants: false}}}
+      - {preset: pendulum-swingup, robustness: {pole_mass: {recompute_constants: false},
+                                                end_mass: {recompute_constants: false}}}
+      - {preset: acrobot-swingup, robustness: &acrobot
+           {arm_mass: null,
+            upper_arm_mass: {kind: mass, body: upper_arm, inertia: false, range: [0.95, 1.05],
+                             recompute_constants: false},
+            lower_arm_mass: {kind: mass, body: lower_arm, inertia: false, range: [0.95, 1.05],
+                             recompute_constants: false}}}
+      - {preset: acrobot-swingup_sparse, robustness: *acrobot}
+      - {preset: reacher-easy, robustness: &reacher {arm_mass: {recompute_constants: false},
+                                                     hand_mass: {recompute_constants: false}}}
+      - {preset: reacher-hard, robustness: *reacher}
+      - {preset: ball_in_cup-catch, robustness:
+           {ball_mass: {recompute_constants: false},
+            cup_mass: {kind: mass, body: cup, inertia: false, range: [0.01, 0.11],
+                       recompute_constants: false}}}
+      - {preset: quadruped-walk, robustness: {torso_mass: {recompute_constants: false}}}
+      - {preset: quadruped-run, robustness: {torso_mass: {recompute_constants: false}}}
+    algorithms:
+      - sac
+      - {name: rarl,
+         environments: [cheetah-run, walker-walk, walker-run, hopper-hop, cartpole-balance,
+                        cartpole-balance_sparse, cartpole-swingup, cartpole-swingup_sparse,
+                        pendulum-swingup, acrobot-swingup, acrobot-swingup_sparse, reacher-easy,
+                        reacher-hard, ball_in_cup-catch]}
+      - {name: rarl, params: {adversary_hidden: [64, 64, 64]},
+         environments: [quadruped-walk, quadruped-run]}
+      - {name: qarl, label: qarl, curriculum: qarl-default,
+         params: {final_adversary_temperature: zero},
+         environments: [cheetah-run, walker-walk, walker-run, cartpole-balance, cartpole-balance_sparse,
+                        cartpole-swingup, cartpole-swingup_sparse, pendulum-swingup, acrobot-swingup,
+                        acrobot-swingup_sparse, reacher-easy, reacher-hard, ball_in_cup-catch]}
+      - {name: qarl, label: qarl, curriculum: qarl-hopper, params: {final_adversary_temperature: zero},
+         environments: [hopper-hop]}
+      - {name: qarl, label: qarl, curriculum: qarl-quadruped,
+         params: {final_adversary_temperature: zero}, environments: [quadruped-walk, quadruped-run]}
+      - force-curriculum
+      - {name: mixedne-ld, params: {delta: 0.1, adversary_bound: task, update_order: sequential,
+                                    noise_schedule: compounded}}
+      - {name: cat, params: {stored_action: attacked}}
 
   # Every figure of the report in about 15 minutes on 2 cores: one task, 3 seeds, short training
   # with 2 x 256 networks that learn from 1000 transitions on. Far too short to rank the
