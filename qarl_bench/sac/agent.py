@@ -95,7 +95,10 @@ class SACFamilyAgent(Agent):
         obs_dim = self.spec.obs_dim + obs_extra
 
         def player(role: str, act_dim: int, learns: bool) -> SAC:
-            return SAC(params, obs_dim=obs_dim, act_dim=act_dim, seeds=self.seeds, role=role,
+            own = params
+            if role == "adversary" and getattr(params, "adversary_hidden", None) is not None:
+                own = params.model_copy(update={"hidden": params.adversary_hidden})
+            return SAC(own, obs_dim=obs_dim, act_dim=act_dim, seeds=self.seeds, role=role,
                        gamma=self.spec.gamma, capacity=max(capacity, 1), device=self.device,
                        precision=precision, learn_temperature=learns)
 
@@ -129,6 +132,7 @@ class SACFamilyAgent(Agent):
         temperatures: np.ndarray | None = None,
         adversary_scale: float | np.ndarray = 1.0,
         transform: ActionTransform | None = None,
+        store_executed: bool = False,
     ) -> PhaseResult:
         """One training phase of ``episodes_per_phase`` episodes in which ``learner`` learns."""
         result = run_phase(
@@ -142,6 +146,7 @@ class SACFamilyAgent(Agent):
             temperatures=temperatures,
             adversary_scale=adversary_scale,
             transform=transform,
+            store_executed=store_executed,
         )
         self.env_steps += result.env_steps
         return result
