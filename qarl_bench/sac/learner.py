@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any, Literal
 
 import torch
@@ -74,6 +73,45 @@ class SACParams(Params):
         return self.gradient_steps / self.update_every
 
 
+FUSED_SLAB = 64
+
+
+class SeedAdam:
+    """Adam over parameters stacked over ``k`` members, whose per-member numbers do not depend on k.
+
+    The fused CPU kernel is faster, but it runs vector and scalar code paths that round differently
+    (measured: torch 2.13, AVX512), and which path an element takes depends on its offset in the
+    flat tensor, so a seed's update of a small parameter (an output bias, the temperature) changed
+    with the number of seeds stacked with it. A member's slab of ``FUSED_SLAB`` elements or a
+    multiple keeps every element in the same lane of the vector loop whatever k is; those go to the
+    fused kernel, the rest to the single-tensor kernel, whose elementwise operations round the same
+    on either path. The split depends only on the per-member shape, never on k.
+    """
+
+    def __init__(self, params: Iterable[torch.nn.Parameter], k: int, lr: float):
+        params = list(params)
+        fused = [p for p in params if (p.numel() // k) % FUSED_SLAB == 0]
+        plain = [p for p in params if (p.numel() // k) % FUSED_SLAB != 0]
+        self.optimizers = [torch.optim.Adam(fused, lr=lr, fused=True)] if fused else []
+        if plain:
+            self.optimizers.append(torch.optim.Adam(plain, lr=lr, foreach=False))
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        for opt in self.optimizers:
+            opt.zero_grad(set_to_none=set_to_none)
+
+    def step(self) -> None:
+        for opt in self.optimizers:
+            opt.step()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"optimizers": [opt.state_dict() for opt in self.optimizers]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for opt, s in zip(self.optimizers, state["optimizers"], strict=True):
+            opt.load_state_dict(s)
+
+
 class SAC:
     """One player (protagonist or adversary) of K seeds: networks, optimisers, buffer, RNG."""
 
@@ -113,11 +151,9 @@ class SAC:
         self.log_temperature = torch.nn.Parameter(
             torch.full((k,), math.log(params.initial_temperature), device=self.device)
         )
-        # The fused kernel is elementwise like the plain one (seeds stay independent), ~8% faster.
-        adam = functools.partial(torch.optim.Adam, fused=True)
-        self.actor_opt = adam(self.actor.parameters(), lr=params.actor_lr)
-        self.critic_opt = adam(self.critic.parameters(), lr=params.critic_lr)
-        self.temperature_opt = adam([self.log_temperature], lr=params.temperature_lr)
+        self.actor_opt = SeedAdam(self.actor.parameters(), k, lr=params.actor_lr)
+        self.critic_opt = SeedAdam(self.critic.parameters(), 2 * k, lr=params.critic_lr)
+        self.temperature_opt = SeedAdam([self.log_temperature], k, lr=params.temperature_lr)
         self.buffer = ReplayBuffer(k, capacity, obs_dim, act_dim, self.device)
         self.update_rng = torch_streams(seeds, role, "update", device=self.device)
         self.act_rng = torch_streams(seeds, role, "act", device=self.device)

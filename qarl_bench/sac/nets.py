@@ -20,6 +20,16 @@ _INPLACE = {
 _GAINS = {"relu": math.sqrt(2.0), "tanh": 5.0 / 3.0, "elu": 1.0}
 
 
+def softplus(z: torch.Tensor) -> torch.Tensor:
+    """log(1 + e^z), written as max(z, 0) + log1p(e^-|z|).
+
+    ``F.softplus``'s CPU kernel rounds differently in its vector and scalar paths, so a seed's
+    values depended on its offset in the (K, B, A) batch, that is on K; these operations do not
+    (tests/sac/test_batch_independence.py).
+    """
+    return z.clamp(min=0) + torch.log1p(torch.exp(-z.abs()))
+
+
 class BatchedLinear(nn.Module):
     """K affine maps at once: x (K, B, in) -> (K, B, out)."""
 
@@ -113,7 +123,7 @@ class TanhGaussianActor(nn.Module):
         # log N(u; mean, std) minus the log-Jacobian of tanh, in the numerically stable form
         # log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)).
         log_prob = -0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)
-        log_prob = log_prob - 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))
+        log_prob = log_prob - 2.0 * (math.log(2.0) - u - softplus(-2.0 * u))
         return torch.tanh(u), log_prob.sum(-1)
 
     @torch.no_grad()
