@@ -487,16 +487,28 @@ class Resolver:
 
 def estimate(component: Any, params: dict, budget: dict, env: EnvironmentDecl,
              eval_env_steps: int = 0) -> dict[str, int]:
+    """Training env steps and gradient updates of one trial. A SAC-family learner (params with
+    ``learning_starts`` and ``update_every``) updates only once its buffer holds ``learning_starts``
+    transitions, then every ``update_every``-th stored one; each phase's player learns from its own."""
     caps = component.capabilities
     horizon = env.horizon or budget["horizon"]
-    steps = budget["iterations"] * caps.phases_per_iteration * budget["episodes_per_phase"] * horizon
-    rate = caps.updates_per_env_step
-    if component.update_rate is not None:
-        try:
-            rate = component.update_rate(component.params.model_validate(params))
-        except Exception:
-            rate = caps.updates_per_env_step
-    return {"env_steps": int(steps), "updates": int(steps * rate), "eval_env_steps": eval_env_steps}
+    phases = caps.phases_per_iteration
+    steps = budget["iterations"] * phases * budget["episodes_per_phase"] * horizon
+    try:
+        p = component.params.model_validate(params)
+    except Exception:  # the params are reported by validation; the estimate stays rough
+        p = None
+    starts, every = getattr(p, "learning_starts", None), getattr(p, "update_every", None)
+    if isinstance(starts, int) and isinstance(every, int):
+        per_player = steps // phases
+        due = max(0, per_player // every - (starts - 1) // every)
+        updates = phases * due * int(getattr(p, "gradient_steps", 1))
+    else:
+        rate = caps.updates_per_env_step
+        if component.update_rate is not None and p is not None:
+            rate = component.update_rate(p)
+        updates = int(steps * rate)
+    return {"env_steps": int(steps), "updates": int(updates), "eval_env_steps": eval_env_steps}
 
 
 def _file_hash(file: str) -> str:

@@ -226,3 +226,20 @@ def test_killed_driver_leaves_no_worker_behind(tmp_path):
                 and "zombie" not in Path(f"/proc/{p}/status").read_text().lower()]
 
     wait_until(lambda: not alive(), "the workers of the killed driver to exit", timeout=60)
+
+
+def test_planned_updates_equal_the_updates_made(tmp_path):
+    """The plan's estimate counts learning starts, so it is what a trial really does (sac: one
+    player; rarl: two, each learning from its own phases)."""
+    from qarl_bench.suite.resolve import resolve_file
+
+    s = suite(tmp_path, algorithms="[{name: sac, params: {learning_starts: 50, actor_starts: 50, update_every: 3}}, "
+                                   "{name: rarl, params: {learning_starts: 50, actor_starts: 50, "
+                                   "update_every: 3}}]",
+              iterations=2, horizon=40, seeds=1)
+    planned = {t.algorithm: t.estimate["updates"] for t in resolve_file(s).trials}
+    done = qarl(tmp_path, "run", str(s))
+    assert done.returncode == 0, done.stderr
+    made = dict(rows(tmp_path / "runs" / "s-default",
+                     "SELECT t.algorithm, t.updates FROM trials t"))
+    assert made == planned and all(v > 0 for v in made.values())
