@@ -4,6 +4,7 @@
 #   qarl-bench run suites/mujoco.yaml --profile quick    # ~15 min on 2 cores, every figure
 #   qarl-bench run suites/mujoco.yaml --profile smoke    # seconds (tests)
 #   qarl-bench run suites/mujoco.yaml --profile paper    # the full study (weeks of CPU time)
+#   qarl-bench run suites/mujoco.yaml --profile repro    # the paper's comparison on one task, ~80 min
 name: mujoco
 description: QARL paper study on the dm_control suite
 seeds: 5
@@ -68,7 +69,7 @@ profiles:
       - {preset: cheetah-run, robustness: {torso_mass: {recompute_constants: false}}}
       - {preset: walker-walk, robustness: {torso_mass: {recompute_constants: false}}}
       - {preset: walker-run, robustness: {torso_mass: {recompute_constants: false}}}
-      - {preset: hopper-hop, robustness: {torso_mass: {recompute_constants: false}}}
+      - {preset: hopper-hop, curriculum: {xi: 1}, robustness: {torso_mass: {recompute_constants: false}}}
       - {preset: cartpole-balance, robustness: {pole_mass: {recompute_constants: false},
                                                 cart_mass: {recompute_constants: false}}}
       - {preset: cartpole-balance_sparse, robustness: {pole_mass: {recompute_constants: false},
@@ -104,19 +105,29 @@ profiles:
                         reacher-hard, ball_in_cup-catch]}
       - {name: rarl, params: {adversary_hidden: [64, 64, 64]},
          environments: [quadruped-walk, quadruped-run]}
-      - {name: qarl, label: qarl, curriculum: qarl-default,
-         params: {final_adversary_temperature: zero},
-         environments: [cheetah-run, walker-walk, walker-run, cartpole-balance, cartpole-balance_sparse,
-                        cartpole-swingup, cartpole-swingup_sparse, pendulum-swingup, acrobot-swingup,
-                        acrobot-swingup_sparse, reacher-easy, reacher-hard, ball_in_cup-catch]}
-      - {name: qarl, label: qarl, curriculum: qarl-hopper, params: {final_adversary_temperature: zero},
-         environments: [hopper-hop]}
-      - {name: qarl, label: qarl, curriculum: qarl-quadruped,
-         params: {final_adversary_temperature: zero}, environments: [quadruped-walk, quadruped-run]}
+      - {name: qarl, label: qarl, curriculum: qarl-default, params: {final_adversary_temperature: zero}}
       - force-curriculum
       - {name: mixedne-ld, params: {delta: 0.1, adversary_bound: task, update_order: sequential,
                                     noise_schedule: compounded}}
       - {name: cat, params: {stored_action: attacked}}
+
+  # The paper's comparison at a size this 2-core machine runs in about 80 minutes (reports/mujoco-repro,
+  # README "What the repro profile shows"): cartpole-balance, where SAC under the paper's settings rose
+  # fastest of the candidate tasks (benchmarks/plateau.py), SAC, RARL and QARL with the paper's
+  # hyperparameters and protocol (as the paper profile), 4 seeds, 12 iterations of 5 x 500 steps per
+  # player. Far from the paper's 200 iterations: SAC has not reached its plateau at 30k steps.
+  repro:
+    seeds: 4
+    budget: {iterations: 12, episodes_per_phase: 5, horizon: 500, checkpoint_every: 1}
+    environments:
+      - {preset: cartpole-balance, robustness: {pole_mass: {points: 7, recompute_constants: false},
+                                                cart_mass: {points: 7, recompute_constants: false}}}
+    algorithms:
+      - sac
+      - rarl
+      - {name: qarl, label: qarl, curriculum: qarl-default, params: {final_adversary_temperature: zero}}
+    evaluation: {episodes: 10, deterministic: false, best_response: {steps: 10000}}
+    report: {normalise: same-measure}
 
   # Every figure of the report in about 15 minutes on 2 cores: one task, 3 seeds, short training
   # with 2 x 256 networks that learn from 1000 transitions on. Far too short to rank the

@@ -124,3 +124,14 @@ def test_option_exists_with_its_default_and_the_profiles_resolve_to_the_table(ro
         wrong = sorted({repr(plain(g)) for g in got if plain(g) != plain(expected)})
         assert not wrong, f"profile {profile or 'default'}: {row['option']} is {wrong}, " \
                           f"the table says {expected!r}"
+
+
+def test_every_profile_gives_the_papers_threshold_per_task(plans):
+    """xi is 1 on hopper and 10 elsewhere, for QARL's and Force-Curriculum's teachers alike, in the
+    base suite and in the paper profile (whose environment list restates every task)."""
+    for profile, plan in plans.items():
+        xis = {(t.environment.id, t.algorithm): t.curriculum_params["xi"] for t in plan.trials
+               if t.algorithm in ("qarl", "force-curriculum")}
+        assert len(xis) == 32, profile
+        wrong = {k: v for k, v in xis.items() if v != (1 if k[0] == "hopper-hop" else 10)}
+        assert not wrong, (profile, wrong)
