@@ -233,9 +233,8 @@ def test_planned_updates_equal_the_updates_made(tmp_path):
     player; rarl: two, each learning from its own phases)."""
     from qarl_bench.suite.resolve import resolve_file
 
-    s = suite(tmp_path, algorithms="[{name: sac, params: {learning_starts: 50, actor_starts: 50, update_every: 3}}, "
-                                   "{name: rarl, params: {learning_starts: 50, actor_starts: 50, "
-                                   "update_every: 3}}]",
+    params = "{learning_starts: 50, actor_starts: 50, update_every: 3}"
+    s = suite(tmp_path, algorithms=f"[{{name: sac, params: {params}}}, {{name: rarl, params: {params}}}]",
               iterations=2, horizon=40, seeds=1)
     planned = {t.algorithm: t.estimate["updates"] for t in resolve_file(s).trials}
     done = qarl(tmp_path, "run", str(s))
