@@ -23,7 +23,9 @@ from pydantic import (
     PositiveFloat,
     PositiveInt,
     SerializerFunctionWrapHandler,
+    field_validator,
     model_serializer,
+    model_validator,
 )
 
 OMIT_AT_DEFAULT = "omit_at_default"
@@ -41,9 +43,10 @@ def added_option(default: Any, description: str, **kwargs: Any) -> Any:
 
 
 class Params(BaseModel):
-    """Base of every component's parameter model: unknown keys are errors, values are immutable."""
+    """Base of every component's parameter model: unknown keys are errors, values are immutable, and
+    numbers are finite (``.inf`` and ``.nan`` are refused where they are written)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     @model_serializer(mode="wrap")
     def _omit_added_defaults(self, handler: SerializerFunctionWrapHandler) -> Any:
@@ -140,6 +143,10 @@ class AdversaryDecl(Params):
         return self.bound if isinstance(self.bound, float | int) else self.bound[body]
 
 
+MAX_POINTS = 1000
+"""The most values one robustness parameter may declare (a grid has up to this squared)."""
+
+
 class PerturbationDecl(Params):
     """One robustness parameter of the evaluation: a physical model value set for a sweep or grid."""
 
@@ -161,13 +168,34 @@ class PerturbationDecl(Params):
         "absolute", description="absolute: values are the quantity itself; scale: factors of the nominal"
     )
     range: tuple[float, float] = Field(description="inclusive [low, high] of the evaluated values")
-    points: int = Field(11, ge=1, description="number of values, both ends included")
+    points: int = Field(11, ge=1, le=MAX_POINTS, description="number of values, both ends included")
     recompute_constants: bool = added_option(
         True, "mass and field: recompute MuJoCo's derived constants (mj_setConst: subtree masses, "
         "inverse weights...) after the change, so the model is consistent; false: write the value "
         "alone, as the QARL authors' code does, so e.g. the subtreelinvel sensor that the cheetah, "
         "walker and hopper speed rewards read still divides by the nominal subtree mass"
     )
+
+    @field_validator("range")
+    @classmethod
+    def _increasing(cls, value: tuple[float, float]) -> tuple[float, float]:
+        low, high = value
+        if low > high:
+            raise ValueError(f"the range runs from low to high: write [{high:g}, {low:g}]")
+        return value
+
+    @model_validator(mode="after")
+    def _meaningful(self) -> PerturbationDecl:
+        low, high = self.range
+        if self.points == 1 and low != high:
+            raise ValueError(f"points: 1 evaluates only the low end {low:g}; both ends need points >= 2 "
+                             f"(one value: range [{low:g}, {low:g}])")
+        if self.kind == "mass" and low <= 0:
+            raise ValueError(f"a mass (or mass scale) must be positive, the range starts at {low:g}")
+        if self.kind == "friction" and low < 0:
+            raise ValueError(f"a friction (or friction scale) cannot be negative, the range starts at "
+                             f"{low:g}")
+        return self
 
     def values(self) -> np.ndarray:
         return np.linspace(self.range[0], self.range[1], self.points)

@@ -24,7 +24,9 @@ class ReportConfig(Params):
     )
     metric: str = Field("iqm", description="the aggregate over seeds shown in the tables (a metric)")
     cvar: float = Field(0.1, gt=0, le=1, description="CVaR level: the worst fraction of points averaged")
-    bootstrap: PositiveInt = Field(2000, description="bootstrap resamples per confidence interval")
+    bootstrap: PositiveInt = Field(
+        2000, le=1_000_000, description="bootstrap resamples per confidence interval"
+    )
     confidence: float = Field(0.95, gt=0, lt=1, description="coverage of the confidence intervals")
     bootstrap_seed: int = Field(0, description="seed of the bootstrap, so reports are reproducible")
     formats: tuple[str, ...] | None = Field(
@@ -35,4 +37,4 @@ class ReportConfig(Params):
         description="learning-curve and sweep bands are bootstrap CIs of the mean from this many "
         "seeds on, the min-max over seeds below it",
     )
-    dpi: PositiveInt = Field(100, description="resolution of the figures")
+    dpi: PositiveInt = Field(100, le=1200, description="resolution of the figures")

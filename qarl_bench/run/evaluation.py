@@ -28,26 +28,29 @@ _SEED_STREAMS = {name: i for i, name in enumerate((*KINDS, "curve"))}
 class BestResponseConfig(Params):
     """A fresh adversary trained against the frozen protagonist: the worst case the protagonist meets."""
 
-    steps: PositiveInt = Field(50_000, description="environment steps of the fresh adversary's training")
+    steps: PositiveInt = Field(
+        50_000, le=10**9, description="environment steps of the fresh adversary's training"
+    )
     episodes_per_phase: PositiveInt = Field(
-        5, description="episodes per training iteration of the fresh adversary"
+        5, le=10_000, description="episodes per training iteration of the fresh adversary"
     )
     seed: int = Field(
-        2_000_000, description="base of the fresh adversary's training seeds (offset by trial seed)"
+        2_000_000, ge=0, le=2**31 - 1,
+        description="base of the fresh adversary's training seeds (offset by trial seed)",
     )
 
 
 class EvaluationConfig(Params):
     """What the final evaluation of every trial measures (the suite's ``evaluation:`` block)."""
 
-    episodes: PositiveInt = Field(20, description="episodes per evaluation point and seed")
+    episodes: PositiveInt = Field(20, le=10_000, description="episodes per evaluation point and seed")
     deterministic: bool = Field(
         True,
         description="evaluate the policies' mean actions; the released paper code evaluated "
         "stochastic policies (set false to match it)",
     )
     seed: int = Field(
-        1_000_000,
+        1_000_000, ge=0, le=2**31 - 1,
         description="base of the evaluation episode seeds: separate from training seeds and the "
         "same for every algorithm, so that comparisons are paired",
     )
@@ -63,7 +66,7 @@ class EvaluationConfig(Params):
         None, description="train a fresh adversary against the final protagonist and evaluate vs it"
     )
     curve_episodes: PositiveInt = Field(
-        2, description="learning-curve episodes per iteration, each vs the adversary and nominal"
+        2, le=1000, description="learning-curve episodes per iteration, each vs the adversary and nominal"
     )
 
     @field_validator("grid")

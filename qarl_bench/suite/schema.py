@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import re
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, NonNegativeInt, PositiveInt, field_validator, model_validator
 
@@ -18,15 +18,57 @@ from qarl_bench.suite.loader import Located
 
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 
+# Declared maxima: far above any real study, low enough that validate and plan stay instant and that
+# every name still fits a file name (the run folder is runs/<name>-<profile>).
+MAX_NAME = 64
+MAX_LABEL = 64
+MAX_SEEDS = 1000
+MAX_SEED = 2**31 - 1
+MAX_ITERATIONS = 1_000_000
+MAX_EPISODES = 10_000
+MAX_HORIZON = 1_000_000
+MAX_SEED_BATCH = 1024
+MAX_TRIALS = 20_000
+
+
+def name_problem(text: str) -> str | None:
+    """Why ``text`` cannot name a suite or profile (it names a folder), or None."""
+    if len(text) > MAX_NAME:
+        return f"at most {MAX_NAME} characters (it names a folder), got {len(text)}"
+    if not NAME.match(text):
+        return "use letters, digits, '_', '-' and '.' (it names a folder)"
+    return None
+
+
+def label_problem(text: str) -> str | None:
+    """Why ``text`` cannot be a label or id (tables, figures and live folders use it), or None."""
+    if not text or text != text.strip():
+        return "a label must not be empty or start or end with a space"
+    if len(text) > MAX_LABEL:
+        return f"at most {MAX_LABEL} characters, got {len(text)}"
+    if any(c in text for c in "/\\\t\n\r") or text in (".", ".."):
+        return "a label must not hold '/', '\\' or a line break, nor be '.' or '..'"
+    return None
+
+
+def _label(value: str | None) -> str | None:
+    if value is not None:
+        problem = label_problem(value)
+        if problem:
+            raise ValueError(problem)
+    return value
+
 
 class BudgetConfig(Params):
-    iterations: PositiveInt = Field(200, description="training iterations per trial")
+    iterations: PositiveInt = Field(200, le=MAX_ITERATIONS, description="training iterations per trial")
     episodes_per_phase: PositiveInt = Field(
-        5, description="episodes per phase (QARL/RARL: 2 phases per iteration, one per player)"
+        5, le=MAX_EPISODES,
+        description="episodes per phase (QARL/RARL: 2 phases per iteration, one per player)",
     )
-    horizon: PositiveInt = Field(500, description="control steps per episode")
+    horizon: PositiveInt = Field(500, le=MAX_HORIZON, description="control steps per episode")
     checkpoint_every: PositiveInt = Field(
-        5, description="iterations between checkpoints (an interrupted trial resumes from the last)"
+        5, le=MAX_ITERATIONS,
+        description="iterations between checkpoints (an interrupted trial resumes from the last)",
     )
 
 
@@ -36,6 +78,8 @@ class CurriculumEntry(Params):
     name: str = Field(description="a registered curriculum")
     label: str | None = Field(None, description="the name tables use (default: the name)")
     params: dict[str, Any] = Field(default_factory=dict)
+
+    _check_label = field_validator("label")(_label)
 
     @model_validator(mode="before")
     @classmethod
@@ -62,6 +106,8 @@ class AlgorithmEntry(Params):
         None, description="only these environment ids (e.g. a task-specific threshold); default all"
     )
 
+    _check_label = field_validator("label")(_label)
+
 
 class EnvironmentCurriculum(Params):
     """Per-task settings of the curricula trained on this environment: stated once here, used by every
@@ -87,13 +133,17 @@ class EnvironmentEntry(Params):
         None, description="{bodies: {body: [axes]}, bound: N}; false removes a preset's adversary"
     )
     robustness: dict[str, Any] | None = Field(None, description="name -> perturbation declaration")
-    horizon: PositiveInt | None = Field(None, description="control steps per episode (default: budget)")
+    horizon: PositiveInt | None = Field(
+        None, le=MAX_HORIZON, description="control steps per episode (default: budget)"
+    )
     gamma: float | None = Field(None, gt=0, le=1, description="discount (default 0.99)")
     options: dict[str, Any] | None = Field(None, description="component-specific settings")
     curriculum: EnvironmentCurriculum | None = Field(
         None, description="per-task curriculum settings, e.g. {xi: 1}: every curriculum of the task uses "
         "them unless its own entry sets them"
     )
+
+    _check_id = field_validator("id")(_label)
 
     @model_validator(mode="after")
     def _one_source(self) -> EnvironmentEntry:
@@ -115,13 +165,13 @@ class MatrixFilter(Params):
 class Suite(Params):
     name: str = Field(description="the suite's name; the default run folder is runs/<name>-<profile>")
     description: str = Field("", description="one line for the report")
-    seeds: PositiveInt | list[NonNegativeInt] = Field(
-        5, description="a count (seeds 0..n-1) or an explicit list"
-    )
+    seeds: Annotated[int, Field(ge=1, le=MAX_SEEDS)] | Annotated[
+        list[Annotated[NonNegativeInt, Field(le=MAX_SEED)]], Field(max_length=MAX_SEEDS)
+    ] = Field(5, description="a count (seeds 0..n-1) or an explicit list")
     budget: BudgetConfig = Field(default_factory=BudgetConfig)
     device: str = Field("cpu", description="torch device for training: cpu, cuda, cuda:1, ...")
     precision: Literal["fp32", "bf16"] = Field("fp32", description="bf16: autocast in the updates")
-    seed_batch: PositiveInt | Literal["auto"] = Field(
+    seed_batch: Annotated[int, Field(ge=1, le=MAX_SEED_BATCH)] | Literal["auto"] = Field(
         "auto", description="seeds trained together in one process with stacked networks"
     )
     environments: list[Any] = Field(min_length=1, description="presets or declared environments")
@@ -144,8 +194,16 @@ class Suite(Params):
     @field_validator("name")
     @classmethod
     def _name(cls, v: str) -> str:
-        if not NAME.match(v):
-            raise ValueError("use letters, digits, '_', '-' and '.' (it names a folder)")
+        problem = name_problem(v)
+        if problem:
+            raise ValueError(problem)
+        return v
+
+    @field_validator("description")
+    @classmethod
+    def _one_line(cls, v: str) -> str:
+        if "\n" in v.strip() or "\r" in v:
+            raise ValueError("one line (the report shows it in a heading)")
         return v
 
     @field_validator("seeds")
