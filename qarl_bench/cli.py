@@ -34,7 +34,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     v = sub.add_parser("validate", help="load and resolve suites; print every error")
     v.add_argument("suites", nargs="+", metavar="SUITE")
-    v.add_argument("--profile", default=None)
+    v.add_argument("--profile", default=None, help="only this profile (default: every profile)")
     _add_set(v)
     pl = sub.add_parser("plan", help="print the trial table and the estimated cost")
     pl.add_argument("suite", metavar="SUITE")
@@ -91,16 +91,22 @@ def _positive(text: str) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from qarl_bench.suite.resolve import resolve_file
+    """Without --profile, every profile of every suite: the default's line first, then the others'."""
+    from qarl_bench.suite.resolve import resolve_file, validate_file
 
     problems = []
     for suite in args.suites:
         try:
-            plan = resolve_file(suite, args.profile, overrides=args.overrides)
-            _warn(plan)
-            print(f"{suite}: ok ({len(plan.trials)} trials in profile {plan.profile})")
+            plans = (validate_file(suite, overrides=args.overrides) if args.profile is None
+                     else [resolve_file(suite, args.profile, overrides=args.overrides)])
         except SuiteError as exc:
             problems.extend(exc.problems)
+            continue
+        for warning in dict.fromkeys(w for plan in plans for w in plan.warnings):  # once each
+            print(warning, file=sys.stderr)
+        first, *others = plans
+        more = "".join(f"; {len(p.trials)} in {p.profile}" for p in others)
+        print(f"{suite}: ok ({len(first.trials)} trials in profile {first.profile}{more})")
     if problems:
         for problem in problems:
             print(problem, file=sys.stderr)

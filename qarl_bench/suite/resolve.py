@@ -2,35 +2,58 @@
 
 Each problem is located at FILE:LINE:COL of the value (or key) it is about. Nothing downstream reads the
 YAML again: the Plan carries resolved, frozen trials.
+
+The steps, each a function below: the profile is chosen and merged (``apply_profile``); the top level
+is validated (``Suite``); each environment is merged with its component's defaults and checked by it
+(``resolve_environment``); each algorithm entry becomes one variant per curriculum
+(``resolve_algorithm``); the evaluation and report blocks are validated by their models; include /
+exclude and the report's names are checked against the suite's ids; the matrix is expanded
+(``expand``), each (environment, algorithm) pair's curriculum taking the environment's per-task
+settings (``task_curriculum``). ``--set`` overrides (``qarl_bench.suite.overrides``) apply after the
+profile. ``validate_file`` does it for every profile of a file.
 """
 
 from __future__ import annotations
 
 import copy
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from qarl_bench.api import EnvironmentDecl
-from qarl_bench.errors import Problem, SuiteError, did_you_mean
+from qarl_bench.api import AlgorithmComponent, CurriculumComponent, EnvironmentComponent, EnvironmentDecl
+from qarl_bench.errors import Problem, SuiteError, UserError, did_you_mean
 from qarl_bench.registry import Registry, default_registry
+from qarl_bench.report.config import ReportConfig
+from qarl_bench.run.evaluation import EvaluationConfig, env_steps, grid_parameters
 from qarl_bench.suite.loader import Located, load_file
 from qarl_bench.suite.overrides import apply as apply_overrides
 from qarl_bench.suite.plan import Plan, Trial
 from qarl_bench.suite.schema import (
     DEFAULT_PROFILE,
+    MAX_SEEDS,
+    MAX_TRIALS,
     AlgorithmEntry,
     CurriculumEntry,
     EnvironmentEntry,
+    MatrixFilter,
     Suite,
+    algorithm_id,
     apply_profile,
     environment_id,
+    name_problem,
 )
 
 Loc = tuple[str | int, ...]
+M = TypeVar("M", bound=BaseModel)
+
+
+# --------------------------------------------------------------------------------------------------
+# pydantic errors -> located problems
+# --------------------------------------------------------------------------------------------------
 
 
 def _walk(data: Any, loc: tuple) -> tuple[Loc, Any, bool]:
@@ -80,7 +103,7 @@ def pydantic_problems(
             where = full[:-1] if not found else full
             problems.append(doc.problem(where, f"missing required key {key!r}"))
         else:
-            field = ".".join(str(p) for p in loc) or "value"
+            field_name = ".".join(str(p) for p in loc) or "value"
             msg = err["msg"]
             if msg.startswith("Value error, "):
                 msg = msg[len("Value error, "):]
@@ -91,7 +114,7 @@ def pydantic_problems(
                                               + f"; or {msg}{shown}")
                 continue
             unions[full] = len(problems)
-            problems.append(doc.problem(full, f"{field}: {msg}{shown}"))
+            problems.append(doc.problem(full, f"{field_name}: {msg}{shown}"))
     return problems
 
 
@@ -101,10 +124,10 @@ def _model_at(model: type[BaseModel] | None, loc: Loc) -> type[BaseModel] | None
     for part in loc:
         if current is None or isinstance(part, int):
             continue
-        field = current.model_fields.get(part)
-        if field is None:
+        info = current.model_fields.get(part)
+        if info is None:
             return None
-        current = _first_model(field.annotation)
+        current = _first_model(info.annotation)
     return current
 
 
@@ -118,31 +141,28 @@ def _first_model(annotation: Any) -> type[BaseModel] | None:
     return None
 
 
-def _validate(
-    doc: Located, model: type[BaseModel], data: Any, prefix: Loc, problems: list[Problem]
-) -> Any:
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        problems.extend(pydantic_problems(doc, exc, data, prefix, model))
-        return None
-
-
+# --------------------------------------------------------------------------------------------------
+# What every step shares: the document, the registry, the problems found so far
 # --------------------------------------------------------------------------------------------------
 
 
-class Resolver:
-    def __init__(self, doc: Located, profile: str | None, registry: Registry,
-                 overrides: Sequence[str] = ()):
-        self.overrides = tuple(overrides)
-        self.doc = doc
-        self.profile = profile or DEFAULT_PROFILE
-        self.registry = registry
-        self.problems: list[Problem] = []
-        self.warnings: list[Problem] = []
-        # environment id -> (its per-task curriculum settings, their location); its reward bound
-        self.env_curricula: dict[str, tuple[Any, Loc]] = {}
-        self.max_rewards: dict[str, float | None] = {}
+@dataclass
+class Scope:
+    """One document being resolved. ``known_environments`` / ``known_algorithms``: the ids and labels
+    the suite itself declares (before any profile), offered in did-you-means and accepted by filters.
+    ``task_curricula``: environment id -> its per-task curriculum settings and their location;
+    ``max_rewards``: environment id -> its largest reward per step (None: unknown)."""
+
+    doc: Located
+    registry: Registry
+    curricula: Mapping[str, Any] = field(default_factory=dict)
+    known_environments: tuple[str, ...] = ()
+    known_algorithms: tuple[str, ...] = ()
+    known_seeds: tuple[int, ...] = ()
+    task_curricula: dict[str, tuple[Any, Loc]] = field(default_factory=dict)
+    max_rewards: dict[str, float | None] = field(default_factory=dict)
+    problems: list[Problem] = field(default_factory=list)
+    warnings: list[Problem] = field(default_factory=list)
 
     def fail(self, path: Loc, message: str, key: bool = False) -> None:
         self.problems.append(self.doc.problem(path, message, key))
@@ -151,341 +171,296 @@ class Resolver:
         """A located warning: the suite is valid and runs, but probably not as its author meant."""
         self.warnings.append(self.doc.problem(path, "warning: " + message))
 
-    # --- environments ------------------------------------------------------------------------------
-    def environment(self, index: int, raw: Any) -> EnvironmentDecl | None:
-        path: Loc = ("environments", index)
-        data = {"preset": raw} if isinstance(raw, str) else raw
-        if not isinstance(data, dict):
-            self.fail(path, "an environment is a preset name or a mapping (preset:, dm_control:, ...)")
-            return None
-        entry = _validate(self.doc, EnvironmentEntry, data, path, self.problems)
-        if entry is None:
-            return None
-        if entry.preset:
-            name, source_key, task = entry.preset, "preset", None
-        elif entry.dm_control:
-            name, source_key, task = "dm_control", "dm_control", entry.dm_control
-        elif entry.gymnasium:
-            name, source_key, task = "gymnasium", "gymnasium", entry.gymnasium
-        else:
-            name, source_key, task = entry.component, "component", entry.task
-        component = self.registry.find("environment", name)
-        if component is None:
-            known = self.registry.names("environment")
-            where = path if isinstance(raw, str) else path + (source_key,)
-            self.fail(where, f"unknown environment {name!r}{did_you_mean(name, known)}"
-                             f"; see `qarl-bench plugins` for the {len(known)} registered")
-            return None
-        merged: dict[str, Any] = copy.deepcopy(dict(component.defaults))
-        merged.setdefault("component", name)
-        if task is not None:
-            merged["task"] = task
-        merged["id"] = entry.id or environment_id(data)
-        if entry.adversary is False:
-            merged["adversary"] = None
-        elif entry.adversary is not None:
-            merged["adversary"] = entry.adversary
-        if entry.robustness is not None:
-            robustness = dict(merged.get("robustness") or {})
-            for key, value in entry.robustness.items():
-                if value is None:
-                    robustness.pop(key, None)
-                elif isinstance(value, dict) and isinstance(robustness.get(key), dict) \
-                        and "kind" not in value:
-                    robustness[key] = {**robustness[key], **value}  # e.g. {points: 5}
-                else:
-                    robustness[key] = value
-            merged["robustness"] = robustness
-        for key in ("horizon", "gamma"):
-            if getattr(entry, key) is not None:
-                merged[key] = getattr(entry, key)
-        if entry.options:
-            merged["options"] = {**merged.get("options", {}), **entry.options}
-        decl = _validate(self.doc, EnvironmentDecl, merged, path, self.problems)
-        if decl is not None:
-            if entry.curriculum is not None:
-                self.env_curricula[decl.id] = (entry.curriculum, path + ("curriculum",))
-            bound = component.max_reward_per_step
-            self.max_rewards[decl.id] = bound(decl) if bound is not None else None
-        if decl is None or component.validate is None:
-            return decl
+    def validate(self, model: type[M], data: Any, path: Loc) -> M | None:
         try:
-            issues = component.validate(decl)
-        except Exception as exc:  # a broken validator is the component's fault: say whose
-            self.fail(path, f"environment {name!r} could not be checked: {type(exc).__name__}: {exc}")
+            return model.model_validate(data)
+        except ValidationError as exc:
+            self.problems.extend(pydantic_problems(self.doc, exc, data, path, model))
             return None
-        for sub, message in issues:
-            self.fail(path + tuple(sub), message, key=bool(sub) and sub[0] == "adversary")
-        return None if issues else decl
 
-    # --- curricula ---------------------------------------------------------------------------------
-    def curriculum(self, ref: Any, path: Loc) -> tuple[str, str, dict[str, Any], dict[str, Loc], Any] | None:
-        """(name, label, params, where each parameter the suite set is, component) of one reference."""
-        if isinstance(ref, str):
-            if ref in self.suite_curricula:
-                label = ref
-                ref_entry, path = self.suite_curricula[ref], ("curricula", ref)
-            else:
-                label, ref_entry = ref, {"name": ref}
-        else:
-            ref_entry = ref
-            label = None
-        entry = _validate(self.doc, CurriculumEntry, ref_entry, path, self.problems)
-        if entry is None:
-            return None
-        component = self.registry.find("curriculum", entry.name)
-        if component is None:
-            known = self.registry.names("curriculum") + list(self.suite_curricula)
-            where = path if isinstance(ref_entry, str) or "name" not in ref_entry else path + ("name",)
-            self.fail(where, f"unknown curriculum {entry.name!r}{did_you_mean(entry.name, known)}; "
-                             f"known: {', '.join(sorted(known))}")
-            return None
-        raw_params = ref_entry.get("params", {}) if isinstance(ref_entry, dict) else {}
-        inline = isinstance(ref_entry, dict) and "params" not in ref_entry
-        params = self.params(component.params, entry.params, path if inline else path + ("params",))
-        if params is None:
-            return None
-        del raw_params
-        given = {}
-        for key in entry.params:
-            inline_at = path + (key,)
-            given[key] = inline_at if inline_at in self.doc.positions else path + ("params", key)
-        return entry.name, entry.label or label or entry.name, params, given, component
-
-    def params(self, model: type[BaseModel], data: dict, path: Loc) -> dict[str, Any] | None:
-        validated = _validate(self.doc, model, data, path, self.problems)
+    def params(self, model: type[BaseModel], data: Any, path: Loc) -> dict[str, Any] | None:
+        validated = self.validate(model, data, path)
         return None if validated is None else validated.model_dump(mode="json")
 
-    # --- algorithms --------------------------------------------------------------------------------
-    def algorithm(self, index: int, raw: Any) -> list[dict[str, Any]]:
-        path: Loc = ("algorithms", index)
-        data = {"name": raw} if isinstance(raw, str) else raw
-        if not isinstance(data, dict):
-            self.fail(path, "an algorithm is a name or a mapping (name:, params:, curriculum:)")
-            return []
-        entry = _validate(self.doc, AlgorithmEntry, data, path, self.problems)
-        if entry is None:
-            return []
-        component = self.registry.find("algorithm", entry.name)
-        if component is None:
-            known = self.registry.names("algorithm")
-            where = path if isinstance(raw, str) else path + ("name",)
-            self.fail(where, f"unknown algorithm {entry.name!r}{did_you_mean(entry.name, known)}; "
-                             f"known: {', '.join(known)}")
-            return []
-        params = self.params(component.params, entry.params, path + ("params",))
-        caps = component.capabilities
-        refs = entry.curriculum
-        if refs is not None and not caps.uses_curriculum:
-            self.fail(path + ("curriculum",), f"algorithm {entry.name!r} takes no curriculum")
-            return []
-        if refs is None and caps.uses_curriculum and caps.default_curriculum:
-            refs = caps.default_curriculum
-        if refs is None and caps.curriculum_required:
-            self.fail(path, f"algorithm {entry.name!r} needs a curriculum (curriculum: NAME)")
-            return []
-        variants: list[tuple[str | None, str, dict[str, Any], dict[str, Loc], Any]] = []
-        ref_list = refs if isinstance(refs, list) else ([refs] if refs is not None else [])
-        for j, ref in enumerate(ref_list):
-            sub = path + ("curriculum", j) if isinstance(refs, list) else path + ("curriculum",)
-            resolved = self.curriculum(ref.model_dump() if isinstance(ref, CurriculumEntry)
-                                       else ref, sub)
-            if resolved is not None:
-                variants.append(resolved)
-        if not ref_list:
-            variants.append((None, "", {}, {}, None))
-        if params is None or len(variants) != max(1, len(ref_list)):
-            return []
-        out = []
-        for cname, clabel, cparams, cgiven, ccomponent in variants:
-            base = entry.label or entry.name
-            single = not isinstance(refs, list)
-            plain = cname is None or single and (entry.label or cname == caps.default_curriculum)
-            label = base if plain else f"{base}[{clabel}]"
-            out.append({"name": entry.name, "label": label, "params": params, "curriculum": cname,
-                        "curriculum_label": clabel, "curriculum_params": cparams, "path": path,
-                        "component": component, "environments": entry.environments,
-                        "curriculum_given": cgiven, "curriculum_component": ccomponent})
-        return out
 
-    # --- whole suite -------------------------------------------------------------------------------
-    def resolve(self) -> Plan:
-        doc = self.doc
-        raw = doc.data
-        if self.profile != DEFAULT_PROFILE:
-            profiles = raw.get("profiles") or {}
-            if not isinstance(profiles, dict) or self.profile not in profiles:
-                known = sorted(profiles) if isinstance(profiles, dict) else []
-                path: Loc = ("profiles",) if "profiles" in raw else ()
-                raise SuiteError([doc.problem(path, f"unknown profile {self.profile!r}"
-                                                    f"{did_you_mean(self.profile, known)}; known: "
-                                                    f"{', '.join(known) or 'none'}", key=True)])
-        doc = apply_overrides(apply_profile(doc, self.profile), self.overrides)
-        self.doc = doc
-        data = doc.data
-        suite = _validate(doc, Suite, data, (), self.problems)
-        if isinstance(data.get("profiles"), dict):
-            for name, body in data["profiles"].items():
-                if isinstance(body, dict):
-                    unknown = [k for k in body if k not in Suite.model_fields or k == "profiles"]
-                    for k in unknown:
-                        self.fail(("profiles", name, k), f"unknown key {k!r} in profile {name!r}"
-                                  f"{did_you_mean(k, Suite.model_fields)}", key=True)
-        if suite is None:
-            self._lenient(data)
-            raise SuiteError(self.problems)
-        self.suite_curricula = {k: v.model_dump() for k, v in suite.curricula.items()}
-        envs = [self.environment(i, e) for i, e in enumerate(suite.environments)]
-        ids = [e.id for e in envs if e is not None]
-        for dup in sorted({i for i in ids if ids.count(i) > 1}):
-            self.fail(("environments",), f"two environments share the id {dup!r}: give one an id:")
-        algos = [a for i, e in enumerate(suite.algorithms) for a in self.algorithm(i, e)]
-        for algo in algos:
-            for j, name in enumerate(algo["environments"] or []):
-                if name not in ids:
-                    self.fail(algo["path"] + ("environments", j),
-                              f"no environment has the id {name!r}{did_you_mean(name, ids)}")
-        owner: dict[tuple[str, str], Loc] = {}
-        evaluation = self.block("evaluation", "qarl_bench.run.evaluation", "EvaluationConfig", suite)
-        report = self.block("report", "qarl_bench.report", "ReportConfig", suite)
-        trials: list[Trial] = []
-        seeds = suite.seed_list()
-        budget = suite.budget.model_dump()
-        for env in envs:
-            for algo in algos:
-                if env is None:
-                    continue
-                if algo["environments"] is not None and env.id not in algo["environments"]:
-                    continue
-                if (env.id, algo["label"]) in owner:
-                    self.fail(algo["path"], f"two algorithm entries give environment {env.id!r} the "
-                                            f"label {algo['label']!r}: give one a label:")
-                    continue
-                owner[(env.id, algo["label"])] = algo["path"]
-                if algo["component"].capabilities.needs_adversary and env.adversary is None:
-                    self.fail(algo["path"], f"algorithm {algo['name']!r} needs an adversary, but "
-                                            f"environment {env.id!r} declares none (adversary:)")
-                    continue
-                cparams = self.task_curriculum(env, algo, budget)
-                if cparams is None:
-                    continue
-                for seed in seeds:
-                    if not self.selected(suite, env.id, algo["label"], seed):
+def _unknown(what: str, name: str, known: list[str], listing: bool = True) -> str:
+    hint = did_you_mean(name, known)
+    return f"unknown {what} {name!r}{hint}" + (f"; known: {', '.join(sorted(known))}" if listing else "")
+
+
+# --------------------------------------------------------------------------------------------------
+# Environments
+# --------------------------------------------------------------------------------------------------
+
+
+def _source(entry: EnvironmentEntry) -> tuple[str, str, str | None]:
+    """(component name, the key that names it, task) of an environment entry."""
+    if entry.preset:
+        return entry.preset, "preset", None
+    if entry.dm_control:
+        return "dm_control", "dm_control", entry.dm_control
+    if entry.gymnasium:
+        return "gymnasium", "gymnasium", entry.gymnasium
+    return str(entry.component), "component", entry.task
+
+
+def merge_environment(component: EnvironmentComponent, entry: EnvironmentEntry, data: dict,
+                      task: str | None) -> dict[str, Any]:
+    """The component's defaults overridden key by key by the suite's entry (a partial decl)."""
+    merged: dict[str, Any] = copy.deepcopy(dict(component.defaults))
+    merged.setdefault("component", component.name)
+    if task is not None:
+        merged["task"] = task
+    merged["id"] = entry.id or environment_id(data)
+    if entry.adversary is False:
+        merged["adversary"] = None
+    elif entry.adversary is not None:
+        merged["adversary"] = entry.adversary
+    if entry.robustness is not None:
+        robustness = dict(merged.get("robustness") or {})
+        for key, value in entry.robustness.items():
+            if value is None:
+                robustness.pop(key, None)
+            elif isinstance(value, dict) and isinstance(robustness.get(key), dict) and "kind" not in value:
+                robustness[key] = {**robustness[key], **value}  # e.g. {points: 5}
+            else:
+                robustness[key] = value
+        merged["robustness"] = robustness
+    for key in ("horizon", "gamma"):
+        if getattr(entry, key) is not None:
+            merged[key] = getattr(entry, key)
+    if entry.options:
+        merged["options"] = {**merged.get("options", {}), **entry.options}
+    return merged
+
+
+def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl | None:
+    path: Loc = ("environments", index)
+    data = {"preset": raw} if isinstance(raw, str) else raw
+    if not isinstance(data, dict):
+        scope.fail(path, "an environment is a preset name or a mapping (preset:, dm_control:, ...)")
+        return None
+    entry = scope.validate(EnvironmentEntry, data, path)
+    if entry is None:
+        return None
+    name, source_key, task = _source(entry)
+    component: EnvironmentComponent | None = scope.registry.find("environment", name)
+    if component is None:
+        known = scope.registry.names("environment")
+        own = [i for i in scope.known_environments if i != name] if isinstance(raw, str) else []
+        offered = [*own, *known]
+        where = path if isinstance(raw, str) else path + (source_key,)
+        scope.fail(where, f"unknown environment {name!r}{did_you_mean(name, offered)}"
+                          f"; see `qarl-bench plugins` for the {len(known)} registered")
+        return None
+    decl = scope.validate(EnvironmentDecl, merge_environment(component, entry, data, task), path)
+    if decl is not None:
+        if entry.curriculum is not None:
+            scope.task_curricula[decl.id] = (entry.curriculum, path + ("curriculum",))
+        bound = component.max_reward_per_step
+        scope.max_rewards[decl.id] = bound(decl) if bound is not None else None
+    if decl is None or component.validate is None:
+        return decl
+    try:
+        issues = component.validate(decl)
+    except Exception as exc:  # the plugin boundary: a broken validator is its component's fault
+        scope.fail(path, f"environment {name!r} could not be checked: {type(exc).__name__}: {exc}")
+        return None
+    for sub, message in issues:
+        scope.fail(path + tuple(sub), message, key=bool(sub) and sub[0] == "adversary")
+    return None if issues else decl
+
+
+# --------------------------------------------------------------------------------------------------
+# Curricula and algorithms
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CurriculumVariant:
+    """A resolved curriculum of an algorithm entry (name None: the algorithm takes none). ``given``:
+    where each parameter the suite set is written (the rest are the component's defaults)."""
+
+    name: str | None
+    label: str
+    params: Mapping[str, Any]
+    given: Mapping[str, Loc] = field(default_factory=dict)
+    component: CurriculumComponent | None = None
+
+
+NO_CURRICULUM = CurriculumVariant(None, "", {})
+
+
+@dataclass(frozen=True)
+class AlgorithmVariant:
+    """One algorithm entry with one of its curricula: what a trial trains, less the environment."""
+
+    name: str
+    label: str
+    params: dict[str, Any]
+    curriculum: CurriculumVariant
+    component: AlgorithmComponent
+    environments: tuple[str, ...] | None
+    path: Loc
+
+
+def resolve_curriculum(scope: Scope, ref: Any, path: Loc) -> CurriculumVariant | None:
+    """A curriculum given by name, by a label of the suite's ``curricula:``, or inline."""
+    label: str | None = None
+    if isinstance(ref, str):
+        label = ref
+        if ref in scope.curricula:
+            ref, path = scope.curricula[ref], ("curricula", ref)
+        else:
+            ref = {"name": ref}
+    entry = scope.validate(CurriculumEntry, ref, path)
+    if entry is None:
+        return None
+    component = scope.registry.find("curriculum", entry.name)
+    if component is None:
+        known = scope.registry.names("curriculum") + list(scope.curricula)
+        where = path + ("name",) if isinstance(ref, dict) and "name" in ref else path
+        scope.fail(where, _unknown("curriculum", entry.name, known))
+        return None
+    inline = isinstance(ref, dict) and "params" not in ref
+    params = scope.params(component.params, entry.params, path if inline else path + ("params",))
+    if params is None:
+        return None
+    given = {key: path + (key,) if path + (key,) in scope.doc.positions else path + ("params", key)
+             for key in entry.params}
+    return CurriculumVariant(entry.name, entry.label or label or entry.name, params, given, component)
+
+
+def resolve_algorithm(scope: Scope, index: int, raw: Any) -> list[AlgorithmVariant]:
+    """An algorithm entry: one variant per curriculum it lists (one when it lists none)."""
+    path: Loc = ("algorithms", index)
+    data = {"name": raw} if isinstance(raw, str) else raw
+    if not isinstance(data, dict):
+        scope.fail(path, "an algorithm is a name or a mapping (name:, params:, curriculum:)")
+        return []
+    entry = scope.validate(AlgorithmEntry, data, path)
+    if entry is None:
+        return []
+    component: AlgorithmComponent | None = scope.registry.find("algorithm", entry.name)
+    if component is None:
+        known = scope.registry.names("algorithm")
+        own = [i for i in scope.known_algorithms if i != entry.name] if isinstance(raw, str) else []
+        offered = [*own, *known]
+        where = path if isinstance(raw, str) else path + ("name",)
+        scope.fail(where, f"unknown algorithm {entry.name!r}{did_you_mean(entry.name, offered)}; "
+                          f"known: {', '.join(known)}")
+        return []
+    params = scope.params(component.params, entry.params, path + ("params",))
+    caps = component.capabilities
+    refs = entry.curriculum
+    if refs is not None and not caps.uses_curriculum:
+        scope.fail(path + ("curriculum",), f"algorithm {entry.name!r} takes no curriculum")
+        return []
+    if refs is None and caps.uses_curriculum and caps.default_curriculum:
+        refs = caps.default_curriculum
+    if refs is None and caps.curriculum_required:
+        scope.fail(path, f"algorithm {entry.name!r} needs a curriculum (curriculum: NAME)")
+        return []
+    many = isinstance(refs, list)
+    ref_list = refs if isinstance(refs, list) else ([refs] if refs is not None else [])
+    curricula = [
+        resolve_curriculum(scope, ref.model_dump() if isinstance(ref, CurriculumEntry) else ref,
+                           path + ("curriculum", j) if many else path + ("curriculum",))
+        for j, ref in enumerate(ref_list)
+    ] or [NO_CURRICULUM]
+    if params is None or any(c is None for c in curricula):
+        return []
+    base = entry.label or entry.name
+    out = []
+    for curriculum in curricula:
+        assert curriculum is not None
+        plain = curriculum.name is None or not many and (
+            bool(entry.label) or curriculum.name == caps.default_curriculum)
+        out.append(AlgorithmVariant(
+            name=entry.name, label=base if plain else f"{base}[{curriculum.label}]", params=params,
+            curriculum=curriculum, component=component,
+            environments=None if entry.environments is None else tuple(entry.environments), path=path,
+        ))
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Cross-checks: profiles, filters, report
+# --------------------------------------------------------------------------------------------------
+
+
+def check_profiles(scope: Scope, data: dict) -> None:
+    """Profile names name folders (like ``name:``); a profile overrides top-level keys only."""
+    profiles = data.get("profiles")
+    if not isinstance(profiles, dict):
+        return
+    for name, body in profiles.items():
+        problem = name_problem(name)
+        if name == DEFAULT_PROFILE:
+            problem = f"{DEFAULT_PROFILE!r} is the suite without a profile; name this one otherwise"
+        if problem:
+            scope.fail(("profiles", name), f"profile name {name!r}: {problem}", key=True)
+        if isinstance(body, dict):
+            for k in body:
+                if k not in Suite.model_fields or k == "profiles":
+                    scope.fail(("profiles", name, k), f"unknown key {k!r} in profile {name!r}"
+                               f"{did_you_mean(k, Suite.model_fields)}", key=True)
+
+
+def check_filters(scope: Scope, suite: Suite, env_ids: list[str], labels: list[str]) -> None:
+    """Every name in include / exclude is one the suite declares (a typo would be silently ignored)."""
+    seeds = sorted({*suite.seed_list(), *scope.known_seeds})
+    known_envs = sorted({*env_ids, *scope.known_environments})
+    known_algos = sorted({*labels, *scope.known_algorithms})
+    for key in ("include", "exclude"):
+        for i, flt in enumerate(getattr(suite, key)):
+            for what, known, kind in ((flt.environment, known_envs, "environment"),
+                                      (flt.algorithm, known_algos, "algorithm"),
+                                      (flt.seed, seeds, "seed")):
+                values = what if isinstance(what, list) else [] if what is None else [what]
+                for j, value in enumerate(values):
+                    if value in known:
                         continue
-                    trials.append(Trial(
-                        suite=suite.name, profile=self.profile, environment=env,
-                        algorithm=algo["name"], algorithm_label=algo["label"],
-                        params=algo["params"], curriculum=algo["curriculum"],
-                        curriculum_label=algo["curriculum_label"],
-                        curriculum_params=cparams, seed=seed, budget=budget,
-                        precision=suite.precision, device=suite.device,
-                        seed_batch=suite.seed_batch, evaluation=evaluation or {},
-                        report=report or {},
-                        estimate=estimate(algo["component"], algo["params"], budget, env,
-                                          self.eval_steps(env, evaluation, budget, algo)),
-                    ))
-        if self.problems:
-            raise SuiteError(self.problems)
-        if not trials:
-            raise SuiteError([doc.problem((), "the suite selects no trial (check include/exclude)")])
-        resolved = suite.model_dump(mode="json", exclude={"profiles"})
-        warnings = tuple(sorted(set(self.warnings), key=lambda p: (p.file, p.line, p.col, p.message)))
-        return Plan(suite=suite.name, profile=self.profile, file=doc.file,
-                    file_hash=_file_hash(doc.file), resolved=resolved, trials=tuple(trials),
-                    overrides=self.overrides, warnings=warnings)
-
-    def task_curriculum(self, env: EnvironmentDecl, algo: dict, budget: dict) -> dict[str, Any] | None:
-        """The curriculum parameters of one (environment, algorithm): the environment's per-task
-        settings (``curriculum: {xi: ...}``) fill every parameter the curriculum's own entry left
-        unset. Warns when the threshold xi is out of the environment's reach."""
-        cparams, component = algo["curriculum_params"], algo["curriculum_component"]
-        if component is None:
-            return cparams
-        given: dict[str, Loc] = dict(algo["curriculum_given"])
-        settings, at = self.env_curricula.get(env.id, (None, ()))
-        if settings is not None:
-            fields = component.params.model_fields
-            overrides = {k: v for k, v in settings.model_dump(exclude_none=True).items()
-                         if k in fields and k not in given}
-            if overrides:
-                cparams = self.params(component.params, {**cparams, **overrides}, at)
-                if cparams is None:
-                    return None
-                given.update({k: at + (k,) for k in overrides})
-        xi = cparams.get("xi")
-        bound = self.return_bound(env, budget)
-        if isinstance(xi, int | float) and bound is not None and xi > bound:
-            where = given.get("xi", algo["path"])
-            horizon = env.horizon or budget["horizon"]
-            self.warn(where, f"xi = {xi:g} of curriculum {algo['curriculum']!r} on {env.id!r} exceeds "
-                             f"the largest discounted return the environment can pay, {bound:.4g} "
-                             f"({self.max_rewards[env.id]:g} per step over {horizon} steps at gamma "
-                             f"{env.gamma:g}): the teacher will never move")
-        return cparams
-
-    def return_bound(self, env: EnvironmentDecl, budget: dict) -> float | None:
-        """sum_{t < H} gamma^t * (largest reward per step), or None where the reward bound is unknown."""
-        reward = self.max_rewards.get(env.id)
-        if reward is None:
-            return None
-        horizon, gamma = env.horizon or budget["horizon"], env.gamma
-        steps = horizon if gamma == 1 else (1 - gamma ** horizon) / (1 - gamma)
-        return reward * steps
-
-    def eval_steps(self, env: EnvironmentDecl, evaluation: dict | None, budget: dict,
-                   algo: dict) -> int:
-        """Evaluation env steps of one trial; an impossible grid is a located problem, once."""
-        from qarl_bench.run import evaluation as ev
-
-        try:
-            cfg = ev.EvaluationConfig.model_validate(evaluation or {})
-            ev.grid_parameters(env, cfg)
-        except Exception as exc:  # noqa: BLE001 - reported at the evaluation block
-            key = ("evaluation", "grid") if "grid" in (evaluation or {}) else ("evaluation",)
-            message = f"environment {env.id!r}: {exc}"
-            if all(p.message != message for p in self.problems):
-                self.fail(key, message)
-            return 0
-        horizon = env.horizon or budget["horizon"]
-        return ev.env_steps(env, cfg, horizon, algo["component"].capabilities.needs_adversary)
-
-    def _lenient(self, data: dict) -> None:
-        """After a broken top level, still check the entries, so every problem shows at once."""
-        curricula = data.get("curricula")
-        self.suite_curricula = curricula if isinstance(curricula, dict) else {}
-        for key, check in (("environments", self.environment), ("algorithms", self.algorithm)):
-            items = data.get(key)
-            if isinstance(items, list):
-                for i, item in enumerate(items):
-                    try:
-                        check(i, item)
-                    except Exception:  # noqa: S112 - the top-level problems are reported anyway
-                        continue
-
-    def block(self, key: str, module: str, model: str, suite: Suite) -> dict[str, Any] | None:
-        import importlib
-
-        try:
-            cls = getattr(importlib.import_module(module), model)
-        except (ImportError, AttributeError):
-            return dict(getattr(suite, key))
-        return self.params(cls, getattr(suite, key), (key,))
-
-    @staticmethod
-    def selected(suite: Suite, env: str, algo: str, seed: int) -> bool:
-        def match(f, value):
-            return f is None or value == f or (isinstance(f, list) and value in f)
-
-        def hit(flt) -> bool:
-            return (match(flt.environment, env) and match(flt.algorithm, algo)
-                    and match(flt.seed, seed))
-
-        if suite.include and not any(hit(f) for f in suite.include):
-            return False
-        return not any(hit(f) for f in suite.exclude)
+                    where: Loc = (key, i, kind, j) if isinstance(what, list) else (key, i, kind)
+                    if kind == "seed":
+                        scope.fail(where, f"{key}: seed {value} is not one of the suite's seeds")
+                    else:
+                        scope.fail(where, f"{key}: " + _unknown(
+                            kind, str(value), [str(k) for k in known], listing=len(known) <= 12))
 
 
-def estimate(component: Any, params: dict, budget: dict, env: EnvironmentDecl,
+def check_report(scope: Scope, report: ReportConfig, written: dict, labels: list[str]) -> None:
+    """The report's reference, metric and formats name things that exist."""
+    if "reference" in written and report.reference not in labels:
+        scope.fail(("report", "reference"),
+                   "report.reference: " + _unknown("algorithm label", report.reference, labels))
+    if report.metric not in scope.registry.names("metric"):
+        scope.fail(("report", "metric"),
+                   "report.metric: " + _unknown("metric", report.metric, scope.registry.names("metric")))
+    reporters = scope.registry.names("reporter")
+    for j, name in enumerate(report.formats or ()):
+        if name not in reporters:
+            scope.fail(("report", "formats", j), "report.formats: " + _unknown("reporter", name, reporters))
+
+
+def selected(suite: Suite, env: str, algo: str, seed: int) -> bool:
+    def match(f: Any, value: Any) -> bool:
+        return f is None or value == f or (isinstance(f, list) and value in f)
+
+    def hit(flt: MatrixFilter) -> bool:
+        return match(flt.environment, env) and match(flt.algorithm, algo) and match(flt.seed, seed)
+
+    if suite.include and not any(hit(f) for f in suite.include):
+        return False
+    return not any(hit(f) for f in suite.exclude)
+
+
+# --------------------------------------------------------------------------------------------------
+# The matrix
+# --------------------------------------------------------------------------------------------------
+
+
+def estimate(component: AlgorithmComponent, params: dict, budget: dict, env: EnvironmentDecl,
              eval_env_steps: int = 0) -> dict[str, int]:
     """Training env steps and gradient updates of one trial. A SAC-family learner (params with
     ``learning_starts`` and ``update_every``) updates only once its buffer holds ``learning_starts``
@@ -494,10 +469,7 @@ def estimate(component: Any, params: dict, budget: dict, env: EnvironmentDecl,
     horizon = env.horizon or budget["horizon"]
     phases = caps.phases_per_iteration
     steps = budget["iterations"] * phases * budget["episodes_per_phase"] * horizon
-    try:
-        p = component.params.model_validate(params)
-    except Exception:  # the params are reported by validation; the estimate stays rough
-        p = None
+    p = component.params.model_validate(params)  # validated already: the algorithm's own model
     starts, every = getattr(p, "learning_starts", None), getattr(p, "update_every", None)
     if isinstance(starts, int) and isinstance(every, int):
         per_player = steps // phases
@@ -505,10 +477,211 @@ def estimate(component: Any, params: dict, budget: dict, env: EnvironmentDecl,
         updates = phases * due * int(getattr(p, "gradient_steps", 1))
     else:
         rate = caps.updates_per_env_step
-        if component.update_rate is not None and p is not None:
+        if component.update_rate is not None:
             rate = component.update_rate(p)
         updates = int(steps * rate)
     return {"env_steps": int(steps), "updates": int(updates), "eval_env_steps": eval_env_steps}
+
+
+def _pairs(scope: Scope, envs: list[EnvironmentDecl], algos: list[AlgorithmVariant]
+           ) -> list[tuple[EnvironmentDecl, AlgorithmVariant]]:
+    """The (environment, algorithm variant) pairs a suite trains, each checked once."""
+    owner: set[tuple[str, str]] = set()
+    pairs = []
+    for env in envs:
+        for algo in algos:
+            if algo.environments is not None and env.id not in algo.environments:
+                continue
+            if (env.id, algo.label) in owner:
+                scope.fail(algo.path, f"two algorithm entries give environment {env.id!r} the "
+                                      f"label {algo.label!r}: give one a label:")
+                continue
+            owner.add((env.id, algo.label))
+            if algo.component.capabilities.needs_adversary and env.adversary is None:
+                scope.fail(algo.path, f"algorithm {algo.name!r} needs an adversary, but "
+                                      f"environment {env.id!r} declares none (adversary:)")
+                continue
+            pairs.append((env, algo))
+    return pairs
+
+
+def return_bound(scope: Scope, env: EnvironmentDecl, budget: dict) -> float | None:
+    """sum_{t < H} gamma^t * (largest reward per step), or None where the reward bound is unknown."""
+    reward = scope.max_rewards.get(env.id)
+    if reward is None:
+        return None
+    horizon, gamma = env.horizon or budget["horizon"], env.gamma
+    steps = horizon if gamma == 1 else (1 - gamma ** horizon) / (1 - gamma)
+    return reward * steps
+
+
+def task_curriculum(scope: Scope, env: EnvironmentDecl, algo: AlgorithmVariant,
+                    budget: dict) -> dict[str, Any] | None:
+    """The curriculum parameters of one (environment, algorithm): the environment's per-task
+    settings (``curriculum: {xi: ...}``) fill every parameter the curriculum's own entry left
+    unset. Warns when the threshold xi is out of the environment's reach."""
+    curriculum = algo.curriculum
+    cparams, component = dict(curriculum.params), curriculum.component
+    if component is None:
+        return cparams
+    given: dict[str, Loc] = dict(curriculum.given)
+    settings, at = scope.task_curricula.get(env.id, (None, ()))
+    if settings is not None:
+        fields = component.params.model_fields
+        overrides = {k: v for k, v in settings.model_dump(exclude_none=True).items()
+                     if k in fields and k not in given}
+        if overrides:
+            validated = scope.params(component.params, {**cparams, **overrides}, at)
+            if validated is None:
+                return None
+            cparams = validated
+            given.update({k: at + (k,) for k in overrides})
+    xi = cparams.get("xi")
+    bound = return_bound(scope, env, budget)
+    if isinstance(xi, int | float) and bound is not None and xi > bound:
+        horizon = env.horizon or budget["horizon"]
+        scope.warn(given.get("xi", algo.path),
+                   f"xi = {xi:g} of curriculum {curriculum.name!r} on {env.id!r} exceeds the largest "
+                   f"discounted return the environment can pay, {bound:.4g} ({scope.max_rewards[env.id]:g} "
+                   f"per step over {horizon} steps at gamma {env.gamma:g}): the teacher will never move")
+    return cparams
+
+
+def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[EnvironmentDecl, AlgorithmVariant]],
+           evaluation: EvaluationConfig, report: dict[str, Any]) -> list[Trial]:
+    seeds = suite.seed_list()
+    budget = suite.budget.model_dump()
+    cfg = evaluation.model_dump(mode="json")
+    if len(pairs) * len(seeds) > MAX_TRIALS:
+        scope.fail(("seeds",), f"the suite has {len(pairs)} configurations x {len(seeds)} seeds, more "
+                               f"than {MAX_TRIALS} trials: split it, or use fewer seeds")
+        return []
+    eval_steps: dict[tuple[str, bool], int] = {}
+    trials = []
+    for env, algo in pairs:
+        adversary = algo.component.capabilities.needs_adversary
+        if (env.id, adversary) not in eval_steps:
+            eval_steps[env.id, adversary] = env_steps(env, evaluation, env.horizon or budget["horizon"],
+                                                      adversary)
+        cost = estimate(algo.component, algo.params, budget, env, eval_steps[env.id, adversary])
+        cparams = task_curriculum(scope, env, algo, budget)
+        if cparams is None:
+            continue
+        for seed in seeds:
+            if not selected(suite, env.id, algo.label, seed):
+                continue
+            trials.append(Trial(
+                suite=suite.name, profile=profile, environment=env, algorithm=algo.name,
+                algorithm_label=algo.label, params=algo.params, curriculum=algo.curriculum.name,
+                curriculum_label=algo.curriculum.label,
+                curriculum_params=cparams, seed=seed, budget=budget,
+                precision=suite.precision, device=suite.device, seed_batch=suite.seed_batch,
+                evaluation=cfg, report=report, estimate=cost,
+            ))
+    return trials
+
+
+def check_grids(scope: Scope, envs: list[EnvironmentDecl], evaluation: EvaluationConfig) -> bool:
+    """An evaluation grid that names parameters an environment lacks is a problem, once per environment."""
+    ok = True
+    for env in envs:
+        try:
+            grid_parameters(env, evaluation)
+        except UserError as exc:
+            written = scope.doc.data.get("evaluation", {})
+            key = ("evaluation", "grid") if "grid" in written else ("evaluation",)
+            scope.fail(key, f"environment {env.id!r}: {exc}")
+            ok = False
+    return ok
+
+
+# --------------------------------------------------------------------------------------------------
+# A whole document
+# --------------------------------------------------------------------------------------------------
+
+
+def _base_scope(doc: Located, base: dict, registry: Registry) -> Scope:
+    """A scope that knows the environment ids, algorithm labels and seeds of the suite's own lists."""
+    def ids(key: str, ident: Any) -> tuple[str, ...]:
+        items = base.get(key)
+        found = [ident(e) for e in items] if isinstance(items, list) else []
+        return tuple(sorted({str(i) for i in found if i}))
+
+    seeds = base.get("seeds", [])
+    if isinstance(seeds, int) and not isinstance(seeds, bool):
+        seeds = range(min(seeds, MAX_SEEDS))
+    known_seeds = tuple(s for s in seeds if isinstance(s, int)) if isinstance(seeds, list | range) else ()
+    return Scope(doc, registry, known_environments=ids("environments", environment_id),
+                 known_algorithms=ids("algorithms", algorithm_id), known_seeds=known_seeds)
+
+
+def _profile_names(data: dict) -> list[str]:
+    profiles = data.get("profiles")
+    return [str(p) for p in profiles] if isinstance(profiles, dict) else []
+
+
+def _check_entries(scope: Scope, data: dict) -> None:
+    """After a broken top level, still check the entries, so every problem shows at once."""
+    curricula = data.get("curricula")
+    scope.curricula = curricula if isinstance(curricula, dict) else {}
+    environments, algorithms = data.get("environments"), data.get("algorithms")
+    for i, item in enumerate(environments if isinstance(environments, list) else []):
+        resolve_environment(scope, i, item)
+    for i, item in enumerate(algorithms if isinstance(algorithms, list) else []):
+        resolve_algorithm(scope, i, item)
+
+
+def resolve_document(doc: Located, profile: str | None, registry: Registry,
+                     overrides: Sequence[str] = ()) -> Plan:
+    """One profile of a loaded suite, then ``--set`` overrides -> Plan. Raises SuiteError listing every
+    problem."""
+    profile = profile or DEFAULT_PROFILE
+    base = doc.data
+    if profile != DEFAULT_PROFILE and profile not in _profile_names(base):
+        known = _profile_names(base)
+        where: Loc = ("profiles",) if "profiles" in base else ()
+        raise SuiteError([doc.problem(where, f"unknown profile {profile!r}{did_you_mean(profile, known)}"
+                                             f"; known: {', '.join(known) or 'none'}", key=True)])
+    doc = apply_overrides(apply_profile(doc, profile), overrides)
+    scope = _base_scope(doc, base, registry)
+    data = doc.data
+    suite = scope.validate(Suite, data, ())
+    check_profiles(scope, data)
+    if suite is None:
+        _check_entries(scope, data)
+        raise SuiteError(scope.problems)
+    scope.curricula = {k: v.model_dump() for k, v in suite.curricula.items()}
+    resolved_envs = [resolve_environment(scope, i, e) for i, e in enumerate(suite.environments)]
+    envs = [e for e in resolved_envs if e is not None]
+    ids = [e.id for e in envs]
+    for dup in sorted({i for i in ids if ids.count(i) > 1}):
+        scope.fail(("environments",), f"two environments share the id {dup!r}: give one an id:")
+    algos = [a for i, e in enumerate(suite.algorithms) for a in resolve_algorithm(scope, i, e)]
+    labels = sorted({a.label for a in algos})
+    for algo in algos:
+        for j, name in enumerate(algo.environments or ()):
+            if name not in ids:
+                scope.fail(algo.path + ("environments", j),
+                           f"no environment has the id {name!r}{did_you_mean(name, ids)}")
+    evaluation = scope.validate(EvaluationConfig, suite.evaluation, ("evaluation",))
+    report = scope.validate(ReportConfig, suite.report, ("report",))
+    if report is not None:
+        check_report(scope, report, suite.report, labels)
+    check_filters(scope, suite, ids, labels)
+    pairs = _pairs(scope, envs, algos)
+    trials: list[Trial] = []
+    if evaluation is not None and report is not None and check_grids(scope, envs, evaluation):
+        trials = expand(scope, profile, suite, pairs, evaluation, report.model_dump(mode="json"))
+    if scope.problems:
+        raise SuiteError(scope.problems)
+    if not trials:
+        where = ("include",) if suite.include else ("exclude",) if suite.exclude else ()
+        raise SuiteError([doc.problem(where, "the suite selects no trial (check include/exclude)",
+                                      key=True)])
+    resolved = suite.model_dump(mode="json", exclude={"profiles"})
+    warnings = tuple(sorted(set(scope.warnings), key=lambda p: (p.file, p.line, p.col, p.message)))
+    return Plan(suite=suite.name, profile=profile, file=doc.file, file_hash=_file_hash(doc.file),
+                resolved=resolved, trials=tuple(trials), overrides=tuple(overrides), warnings=warnings)
 
 
 def _file_hash(file: str) -> str:
@@ -520,7 +693,32 @@ def _file_hash(file: str) -> str:
 
 def resolve_file(path: str | Path, profile: str | None = None,
                  registry: Registry | None = None, overrides: Sequence[str] = ()) -> Plan:
-    """Load, validate and expand one suite file. Raises SuiteError listing every problem.
+    """Load, validate and expand one profile of a suite file. Raises SuiteError listing every problem.
     ``overrides``: ``KEY=VALUE`` texts applied after the profile (see ``qarl_bench.suite.overrides``)."""
+    return resolve_document(load_file(path), profile, registry or default_registry(), overrides)
+
+
+def validate_file(path: str | Path, registry: Registry | None = None,
+                  overrides: Sequence[str] = ()) -> list[Plan]:
+    """Every profile of a suite file (the default first), or a SuiteError with every problem of all.
+
+    A problem of the suite without a profile is reported once; one that only a profile has says which.
+    """
     doc = load_file(path)
-    return Resolver(doc, profile, registry or default_registry(), overrides).resolve()
+    registry = registry or default_registry()
+    plans: list[Plan] = []
+    problems: list[Problem] = []
+    seen: set[Problem] = set()
+    for profile in [DEFAULT_PROFILE, *_profile_names(doc.data)]:
+        try:
+            plans.append(resolve_document(doc, profile, registry, overrides))
+        except SuiteError as exc:
+            for p in exc.problems:
+                if p in seen:
+                    continue
+                seen.add(p)
+                problems.append(p if profile == DEFAULT_PROFILE else
+                                Problem(p.file, p.line, p.col, f"profile {profile!r}: {p.message}"))
+    if problems:
+        raise SuiteError(problems)
+    return plans
