@@ -105,10 +105,15 @@ class Store:
             if not self.path.exists():
                 _create_atomically(self.path)
             self.db = sqlite3.connect(self.path, timeout=30)
-            self.db.execute("PRAGMA journal_mode=WAL")
-            self.db.execute("PRAGMA synchronous=NORMAL")
-            with self.db:
-                self.db.executescript(SCHEMA)  # a store of an older version gains new tables
+            try:
+                self.db.execute("PRAGMA journal_mode=WAL")
+                self.db.execute("PRAGMA synchronous=NORMAL")
+                with self.db:
+                    self.db.executescript(SCHEMA)  # a store of an older version gains new tables
+            except sqlite3.DatabaseError as exc:  # not a database, or a damaged one
+                self.db.close()
+                raise UserError(f"{self.path}: not a readable run store ({exc}); move it away to "
+                                "start the run afresh") from None
         self.db.row_factory = sqlite3.Row
 
     def close(self) -> None:

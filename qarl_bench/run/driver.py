@@ -66,8 +66,13 @@ def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
         for name in ("checkpoint.pt", "log.txt"):
             link = folder / name
             target = Path("..") / ".." / "groups" / job.id / name
-            if not link.is_symlink():
-                link.symlink_to(target)
+            if link.is_symlink():
+                continue
+            if link.is_file():  # a folder copied without symlinks (cp -rL): the group's file rules
+                link.unlink()
+            elif link.exists():  # something else the user put there: leave it
+                continue
+            link.symlink_to(target)
         (folder / "group.txt").write_text(job.id + "\n")
 
 
