@@ -5,21 +5,20 @@ critic's value) inside an L2 (or L1) ball. The ball's radius is the curriculum: 
 of the iterations, then linear up to the target radius at 80%, then constant. The replay buffer keeps
 the protagonist's own action, so its critic learns what an intended action is worth under attack
 (``stored_action: attacked`` keeps the executed one, as the authors' code does). One phase per
-iteration; evaluation plays the protagonist unattacked. Needs no force adversary."""
+iteration; evaluation plays the protagonist unattacked. Needs no force adversary.
+
+The agent, and its radius schedule ``radius_at``, are in ``cat_agent.py``, imported (with torch) only
+when a trial trains."""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
-import numpy as np
-import torch
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
-from qarl_bench.sac.agent import SACFamilyAgent
-from qarl_bench.sac.attack import attack, density_gradient, gradient_of
-from qarl_bench.sac.learner import SACParams
+from qarl_bench.sac import SACParams
 
 
 class CATParams(SACParams):
@@ -56,57 +55,10 @@ class CATParams(SACParams):
         return self
 
 
-def radius_at(params: CATParams, iteration: int, iterations: int) -> float:
-    """The attack's radius in a (0-based) iteration of ``iterations``."""
-    progress = iteration / max(iterations, 1)
-    span = params.ramp_end - params.ramp_start
-    if span <= 0:
-        return params.radius if progress >= params.ramp_end else 0.0
-    return params.radius * float(np.clip((progress - params.ramp_start) / span, 0.0, 1.0))
+def build(params: CATParams, ctx: AgentContext) -> Agent:
+    from qarl_bench.builtins.cat_agent import CATAgent
 
-
-class CATAgent(SACFamilyAgent):
-    def __init__(self, params: CATParams, ctx: AgentContext):
-        super().__init__(params, ctx, with_adversary=False)
-        self.radius = 0.0
-        self._moved = torch.zeros(self.k, device=self.device)
-
-    def gradient(self, obs: torch.Tensor):
-        """The gradient, in the actions (K, A), of what the attack descends at observations (K, O)."""
-        player = self.protagonist_player
-        x = obs.unsqueeze(1)
-        if self.params.objective == "density":
-            with torch.no_grad(), player.autocast():
-                mean, log_std = player.actor(x)
-            return density_gradient(mean.squeeze(1), log_std.squeeze(1))
-
-        def value(a: torch.Tensor) -> torch.Tensor:
-            with player.autocast():
-                return player.critic(x, a.unsqueeze(1)).min(dim=1).values.squeeze(1).float()
-
-        return gradient_of(value)
-
-    def attacked(self, obs, protagonist_action, adversary_action, slot):
-        """The ActionTransform of the training rollouts: the protagonist's action, attacked."""
-        p = self.params
-        executed = attack(protagonist_action, self.gradient(obs), self.radius, norm=p.norm,
-                          lr=p.attack_lr, steps=p.attack_steps, tolerance=p.attack_tolerance)
-        self._moved += (executed - protagonist_action).norm(dim=-1)
-        return executed, adversary_action
-
-    def train_iteration(self, iteration: int) -> list[dict[str, float]]:
-        self.radius = radius_at(self.params, iteration, self.ctx.budget.iterations)
-        self._moved.zero_()
-        transform = self.attacked if self.radius > 0 else None
-        result = self.phase("protagonist", adversary=False, transform=transform,
-                            store_executed=self.params.stored_action == "attacked")
-        self.iterations_done += 1
-        moved = (self._moved / result.env_steps).cpu().tolist()
-        return [
-            {"train/return": result.mean_return(s), "attack/radius": self.radius,
-             "attack/perturbation": moved[s], **logs}
-            for s, logs in enumerate(self.player_logs())
-        ]
+    return CATAgent(params, ctx)
 
 
 @hookimpl
@@ -115,8 +67,16 @@ def register_algorithms(registry):
         name="cat",
         description="CAT: SAC under an action-space attack whose radius grows over training",
         params=CATParams,
-        build=CATAgent,
+        build=build,
         capabilities=Capabilities(needs_adversary=False, seed_batching=True, phases_per_iteration=1,
                                   updates_per_env_step=CATParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
+
+
+def __getattr__(name: str) -> Any:  # the agent's names, for who imports them from here
+    if name in ("CATAgent", "radius_at"):
+        from qarl_bench.builtins import cat_agent
+
+        return getattr(cat_agent, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -3,20 +3,18 @@ noisy-action robust MDP. The executed action is (1 - delta) * protagonist(s) + d
 with an adversary in the protagonist's own action space (not the environment's force adversary); one
 critic on the mixed action; both actors by preconditioned SGLD. One phase per iteration, in which both
 players learn; evaluation plays the protagonist alone (delta = 0). The learner and its choices (e.g.
-deterministic actors) are described in ``qarl_bench.sac.mixedne``."""
+deterministic actors) are described in ``qarl_bench.sac.mixedne``. The agent is in
+``mixedne_ld_agent.py``, imported (with torch) only when a trial trains."""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities, added_option
-from qarl_bench.errors import UserError
+from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
-from qarl_bench.sac.agent import SACFamilyAgent, SACPolicy
-from qarl_bench.sac.learner import SACParams
-from qarl_bench.sac.mixedne import MixedNELearner
+from qarl_bench.sac import SACParams
 
 
 class MixedNEParams(SACParams):
@@ -60,40 +58,10 @@ class MixedNEParams(SACParams):
     )
 
 
-class MixedNEAgent(SACFamilyAgent):
-    def __init__(self, params: MixedNEParams, ctx: AgentContext):
-        super().__init__(params, ctx, with_adversary=False)
-        # The pair acts as the protagonist player of the rollouts; the host evaluates the core.
-        self.core = self.protagonist_player
-        self.protagonist_player = MixedNELearner(
-            self.core, self.seeds, delta=params.delta, exploration=params.exploration,
-            lr=params.sgld_lr, noise=params.sgld_noise, lr_decay=params.sgld_lr_decay,
-            noise_decay=params.sgld_noise_decay, rms_decay=params.rms_decay,
-            rms_eps=params.rms_eps, adversary_scale=self.adversary_scale(params, ctx),
-            sequential=params.update_order == "sequential",
-            compounded_noise=params.noise_schedule == "compounded",
-        )
+def build(params: MixedNEParams, ctx: AgentContext) -> Agent:
+    from qarl_bench.builtins.mixedne_ld_agent import MixedNEAgent
 
-    @staticmethod
-    def adversary_scale(params: MixedNEParams, ctx: AgentContext) -> float:
-        if params.adversary_bound == "unit":
-            return 1.0
-        if not ctx.spec.adversary_bounds:
-            raise UserError("mixedne-ld's adversary_bound 'task' needs an environment with a force "
-                            "adversary (adversary:) to take the bound from")
-        return float(ctx.spec.adversary_bounds[0])
-
-    def train_iteration(self, iteration: int) -> list[dict[str, float]]:
-        result = self.phase("protagonist", adversary=False)
-        self.iterations_done += 1
-        return [
-            {"train/return": result.mean_return(s), **logs}
-            for s, logs in enumerate(self.player_logs())
-        ]
-
-    def protagonist(self) -> SACPolicy:
-        # delta = 0: the protagonist's actor alone
-        return SACPolicy(self.core, self.evaluation_rngs["protagonist"], self.protagonist_extra)
+    return MixedNEAgent(params, ctx)
 
 
 @hookimpl
@@ -102,8 +70,16 @@ def register_algorithms(registry):
         name="mixedne-ld",
         description="MixedNE-LD: noisy-action robust MDP, protagonist and action adversary by SGLD",
         params=MixedNEParams,
-        build=MixedNEAgent,
+        build=build,
         capabilities=Capabilities(needs_adversary=False, seed_batching=True, phases_per_iteration=1,
                                   updates_per_env_step=MixedNEParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
+
+
+def __getattr__(name: str) -> Any:  # the agent's names, for who imports them from here
+    if name in ("MixedNEAgent",):
+        from qarl_bench.builtins import mixedne_ld_agent
+
+        return getattr(mixedne_ld_agent, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,15 +1,16 @@
 """``rarl``: robust adversarial RL (Pinto et al., 2017) with SAC players. Each iteration an
 adversary phase (only the adversary learns, reward -r) then a protagonist phase, each against the
-other frozen."""
+other frozen. The agent is in ``rarl_agent.py``, imported (with torch) only when a trial trains."""
 
 from __future__ import annotations
 
+from typing import Any
+
 from pydantic import Field, PositiveFloat, PositiveInt
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
-from qarl_bench.sac.agent import EpisodePlan, TwoPhaseAgent
-from qarl_bench.sac.learner import SACParams
+from qarl_bench.sac import SACParams
 
 
 class RARLParams(SACParams):
@@ -25,12 +26,10 @@ class RARLParams(SACParams):
     )
 
 
-class RARLAgent(TwoPhaseAgent):
-    def __init__(self, params: RARLParams, ctx: AgentContext):
-        super().__init__(params, ctx, with_adversary=True)
+def build(params: RARLParams, ctx: AgentContext) -> Agent:
+    from qarl_bench.builtins.rarl_agent import RARLAgent
 
-    def plan(self, iteration: int) -> EpisodePlan:
-        return EpisodePlan(adversary_scale=self.params.train_force_scale)
+    return RARLAgent(params, ctx)
 
 
 @hookimpl
@@ -39,9 +38,17 @@ def register_algorithms(registry):
         name="rarl",
         description="RARL with SAC players: alternating adversary and protagonist phases",
         params=RARLParams,
-        build=RARLAgent,
+        build=build,
         capabilities=Capabilities(needs_adversary=True, seed_batching=True,
                                   phases_per_iteration=2,
                                   updates_per_env_step=RARLParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
+
+
+def __getattr__(name: str) -> Any:  # the agent, for who imports it from here
+    if name == "RARLAgent":
+        from qarl_bench.builtins import rarl_agent
+
+        return rarl_agent.RARLAgent
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

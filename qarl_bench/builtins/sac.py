@@ -1,29 +1,24 @@
 """``sac``: soft actor-critic against a zero-force adversary, one phase per iteration (the baseline
-every robust method is compared with)."""
+every robust method is compared with). The agent is in ``sac_agent.py``, imported (with torch) only
+when a trial trains, so that ``validate`` and ``plan`` stay light."""
 
 from __future__ import annotations
 
-from qarl_bench.api import AgentContext, AlgorithmComponent, Capabilities
+from typing import Any
+
+from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities
 from qarl_bench.hookspecs import hookimpl
-from qarl_bench.sac.agent import SACFamilyAgent
-from qarl_bench.sac.learner import SACParams
+from qarl_bench.sac import SACParams
 
 
 class SACAlgorithmParams(SACParams):
     """Soft actor-critic settings (defaults: the QARL paper's)."""
 
 
-class SACAgent(SACFamilyAgent):
-    def __init__(self, params: SACAlgorithmParams, ctx: AgentContext):
-        super().__init__(params, ctx, with_adversary=False)
+def build(params: SACAlgorithmParams, ctx: AgentContext) -> Agent:
+    from qarl_bench.builtins.sac_agent import SACAgent
 
-    def train_iteration(self, iteration: int) -> list[dict[str, float]]:
-        result = self.phase("protagonist", adversary=False)
-        self.iterations_done += 1
-        return [
-            {"train/return": result.mean_return(s), **logs}
-            for s, logs in enumerate(self.player_logs())
-        ]
+    return SACAgent(params, ctx)
 
 
 @hookimpl
@@ -32,8 +27,16 @@ def register_algorithms(registry):
         name="sac",
         description="soft actor-critic with no adversary (one phase of episodes per iteration)",
         params=SACAlgorithmParams,
-        build=SACAgent,
+        build=build,
         capabilities=Capabilities(seed_batching=True, phases_per_iteration=1,
                                   updates_per_env_step=SACAlgorithmParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
+
+
+def __getattr__(name: str) -> Any:  # the agent, for who imports it from here
+    if name == "SACAgent":
+        from qarl_bench.builtins import sac_agent
+
+        return sac_agent.SACAgent
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

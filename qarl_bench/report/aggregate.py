@@ -17,7 +17,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import trim_mean
 
 Metric = Callable[[np.ndarray], "np.ndarray | float"]
 
@@ -46,6 +45,8 @@ def iqm(x: np.ndarray) -> np.ndarray | float:
 
     ``trim_mean`` cuts ``int(0.25 * n)`` values from each end: the plain mean below 4 values.
     """
+    from scipy.stats import trim_mean  # scipy.stats takes a second to import: not for validate
+
     x = np.asarray(x, dtype=float)
     if not np.isnan(x).any():
         return trim_mean(x, 0.25, axis=-1) if x.shape[-1] else np.full(x.shape[:-1], np.nan)

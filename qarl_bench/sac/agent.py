@@ -18,7 +18,8 @@ import torch
 
 from qarl_bench.api import Agent, AgentContext
 from qarl_bench.sac.engine import ActionTransform, PhaseResult, run_phase
-from qarl_bench.sac.learner import SAC, SACParams
+from qarl_bench.sac.learner import SAC
+from qarl_bench.sac.params import SACParams
 from qarl_bench.sac.seeding import (
     load_numpy_states,
     load_torch_states,

@@ -1,20 +1,27 @@
 """The curricula of QARL and its ablations: ``self-paced-gamma`` (the paper's teacher), ``linear``,
-``point`` and ``reduced-sampling``. This module registers them; their implementations lie beside it."""
+``point`` and ``reduced-sampling``. This module registers them; their implementations lie beside it
+(the self-paced ones, which need torch and scipy, are imported when a trial builds one)."""
 
 from __future__ import annotations
 
-from qarl_bench.api import CurriculumComponent
+from typing import Any
+
+from qarl_bench.api import Curriculum, CurriculumComponent, CurriculumContext
+from qarl_bench.builtins.curricula.params import ReducedSamplingParams, SelfPacedGammaParams
 from qarl_bench.builtins.curricula.schedules import LinearParams, LinearSchedule, PointParams, PointTeacher
-from qarl_bench.builtins.curricula.self_paced import (
-    ReducedSamplingGamma,
-    SelfPacedGamma,
-    SelfPacedGammaParams,
-)
 from qarl_bench.hookspecs import hookimpl
 
 
-class ReducedSamplingParams(SelfPacedGammaParams):
-    """The self-paced Gamma teacher's settings; one value is drawn per iteration."""
+def self_paced_gamma(params: SelfPacedGammaParams, ctx: CurriculumContext | None) -> Curriculum:
+    from qarl_bench.builtins.curricula.self_paced import SelfPacedGamma
+
+    return SelfPacedGamma(params, ctx)
+
+
+def reduced_sampling(params: ReducedSamplingParams, ctx: CurriculumContext | None) -> Curriculum:
+    from qarl_bench.builtins.curricula.self_paced import ReducedSamplingGamma
+
+    return ReducedSamplingGamma(params, ctx)
 
 
 @hookimpl
@@ -24,13 +31,13 @@ def register_curricula(registry):
         description="self-paced Gamma teacher: KL trust-region steps toward the target while the "
         "discounted return stays above xi (QARL)",
         params=SelfPacedGammaParams,
-        build=SelfPacedGamma,
+        build=self_paced_gamma,
     ))
     registry.add_curriculum(CurriculumComponent(
         name="reduced-sampling",
         description="the self-paced Gamma teacher with one value per iteration for all episodes",
         params=ReducedSamplingParams,
-        build=ReducedSamplingGamma,
+        build=reduced_sampling,
     ))
     registry.add_curriculum(CurriculumComponent(
         name="linear",
@@ -45,3 +52,11 @@ def register_curricula(registry):
         params=PointParams,
         build=PointTeacher,
     ))
+
+
+def __getattr__(name: str) -> Any:  # the self-paced teachers, for who imports them from here
+    if name in ("SelfPacedGamma", "ReducedSamplingGamma"):
+        from qarl_bench.builtins.curricula import self_paced
+
+        return getattr(self_paced, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -22,23 +22,11 @@ from typing import Any
 
 import numpy as np
 import torch
-from pydantic import Field, PositiveFloat, PositiveInt
 from scipy.optimize import NonlinearConstraint, minimize
 from torch.distributions import Gamma, kl_divergence
 
-from qarl_bench.api import Curriculum, CurriculumContext, Params
-
-
-class SelfPacedGammaParams(Params):
-    initial_shape: PositiveFloat = Field(50.0, description="initial Gamma shape k (mean k / rate)")
-    target_shape: PositiveFloat = Field(1.0, description="target Gamma shape")
-    rate: PositiveFloat = Field(1000.0, description="Gamma rate, fixed")
-    epsilon: PositiveFloat = Field(0.5, description="KL trust region between successive updates")
-    xi: float = Field(10.0, description="performance threshold on the discounted return")
-    buffer_size: PositiveInt = Field(30, description="(value, return) pairs per update (M)")
-    target_kl: PositiveFloat = Field(
-        0.01, description="the target is reached once KL(current || target) is below this"
-    )
+from qarl_bench.api import Curriculum, CurriculumContext
+from qarl_bench.builtins.curricula.params import SelfPacedGammaParams
 
 
 def _gamma(shape: torch.Tensor | float, rate: float) -> Gamma:

@@ -1,0 +1,69 @@
+"""The ``cat`` algorithm's agent and its radius schedule (imported with torch when a trial trains; see
+``builtins/cat.py``)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+
+from qarl_bench.api import AgentContext
+from qarl_bench.sac import SACFamilyAgent
+from qarl_bench.sac.attack import attack, density_gradient, gradient_of
+
+if TYPE_CHECKING:
+    from qarl_bench.builtins.cat import CATParams
+
+
+def radius_at(params: CATParams, iteration: int, iterations: int) -> float:
+    """The attack's radius in a (0-based) iteration of ``iterations``."""
+    progress = iteration / max(iterations, 1)
+    span = params.ramp_end - params.ramp_start
+    if span <= 0:
+        return params.radius if progress >= params.ramp_end else 0.0
+    return params.radius * float(np.clip((progress - params.ramp_start) / span, 0.0, 1.0))
+
+
+class CATAgent(SACFamilyAgent):
+    def __init__(self, params: CATParams, ctx: AgentContext):
+        super().__init__(params, ctx, with_adversary=False)
+        self.radius = 0.0
+        self._moved = torch.zeros(self.k, device=self.device)
+
+    def gradient(self, obs: torch.Tensor):
+        """The gradient, in the actions (K, A), of what the attack descends at observations (K, O)."""
+        player = self.protagonist_player
+        x = obs.unsqueeze(1)
+        if self.params.objective == "density":
+            with torch.no_grad(), player.autocast():
+                mean, log_std = player.actor(x)
+            return density_gradient(mean.squeeze(1), log_std.squeeze(1))
+
+        def value(a: torch.Tensor) -> torch.Tensor:
+            with player.autocast():
+                return player.critic(x, a.unsqueeze(1)).min(dim=1).values.squeeze(1).float()
+
+        return gradient_of(value)
+
+    def attacked(self, obs, protagonist_action, adversary_action, slot):
+        """The ActionTransform of the training rollouts: the protagonist's action, attacked."""
+        p = self.params
+        executed = attack(protagonist_action, self.gradient(obs), self.radius, norm=p.norm,
+                          lr=p.attack_lr, steps=p.attack_steps, tolerance=p.attack_tolerance)
+        self._moved += (executed - protagonist_action).norm(dim=-1)
+        return executed, adversary_action
+
+    def train_iteration(self, iteration: int) -> list[dict[str, float]]:
+        self.radius = radius_at(self.params, iteration, self.ctx.budget.iterations)
+        self._moved.zero_()
+        transform = self.attacked if self.radius > 0 else None
+        result = self.phase("protagonist", adversary=False, transform=transform,
+                            store_executed=self.params.stored_action == "attacked")
+        self.iterations_done += 1
+        moved = (self._moved / result.env_steps).cpu().tolist()
+        return [
+            {"train/return": result.mean_return(s), "attack/radius": self.radius,
+             "attack/perturbation": moved[s], **logs}
+            for s, logs in enumerate(self.player_logs())
+        ]
