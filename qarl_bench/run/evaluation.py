@@ -12,69 +12,23 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import Field, PositiveInt, field_validator
 
-from qarl_bench.api import Agent, EnvFactory, EnvironmentDecl, Params, Policy, TwoPlayerEnv
-from qarl_bench.errors import UserError
+from qarl_bench.api import Agent, EnvFactory, EnvironmentDecl, Policy, TwoPlayerEnv
 from qarl_bench.run.rollout import run_episodes
+from qarl_bench.suite.points import Point, count_points, env_steps, grid_parameters, plan_points
+from qarl_bench.suite.schema import BestResponseConfig, EvaluationConfig
+
+# The block's model and its points live in qarl_bench.suite (validate needs them); still importable here.
+__all__ = [
+    "KINDS", "BestResponseConfig", "EvalRow", "EvaluationConfig", "Point", "count_points", "env_steps",
+    "episode_seeds", "evaluate", "grid_parameters", "plan_points",
+]
 
 KINDS = ("nominal", "adversary", "sweep", "grid", "best_response")
 """Evaluation kinds, in the order they run and are reported."""
 
 # "curve" is not an evaluation kind: it names the learning-curve episodes, seeded the same way.
 _SEED_STREAMS = {name: i for i, name in enumerate((*KINDS, "curve"))}
-
-
-class BestResponseConfig(Params):
-    """A fresh adversary trained against the frozen protagonist: the worst case the protagonist meets."""
-
-    steps: PositiveInt = Field(
-        50_000, le=10**9, description="environment steps of the fresh adversary's training"
-    )
-    episodes_per_phase: PositiveInt = Field(
-        5, le=10_000, description="episodes per training iteration of the fresh adversary"
-    )
-    seed: int = Field(
-        2_000_000, ge=0, le=2**31 - 1,
-        description="base of the fresh adversary's training seeds (offset by trial seed)",
-    )
-
-
-class EvaluationConfig(Params):
-    """What the final evaluation of every trial measures (the suite's ``evaluation:`` block)."""
-
-    episodes: PositiveInt = Field(20, le=10_000, description="episodes per evaluation point and seed")
-    deterministic: bool = Field(
-        True,
-        description="evaluate the policies' mean actions; the released paper code evaluated "
-        "stochastic policies (set false to match it)",
-    )
-    seed: int = Field(
-        1_000_000, ge=0, le=2**31 - 1,
-        description="base of the evaluation episode seeds: separate from training seeds and the "
-        "same for every algorithm, so that comparisons are paired",
-    )
-    nominal: bool = Field(True, description="evaluate with no adversary and nominal physics")
-    adversary: bool = Field(True, description="evaluate against the trial's own final adversary")
-    sweeps: bool = Field(True, description="sweep each robustness parameter alone, no adversary")
-    grid: bool | tuple[str, str] = Field(
-        True,
-        description="2-D grid over two robustness parameters, no adversary (the paper's heatmaps); "
-        "true: the first two declared parameters; a pair names them",
-    )
-    best_response: BestResponseConfig | None = Field(
-        None, description="train a fresh adversary against the final protagonist and evaluate vs it"
-    )
-    curve_episodes: PositiveInt = Field(
-        2, le=1000, description="learning-curve episodes per iteration, each vs the adversary and nominal"
-    )
-
-    @field_validator("grid")
-    @classmethod
-    def _distinct(cls, grid: bool | tuple[str, str]) -> bool | tuple[str, str]:
-        if isinstance(grid, tuple) and grid[0] == grid[1]:
-            raise ValueError(f"the grid needs two different parameters, got {grid[0]!r} twice")
-        return grid
 
 
 @dataclass(frozen=True)
@@ -103,88 +57,12 @@ class EvalRow:
         return float(np.std(self.returns))
 
 
-@dataclass(frozen=True)
-class Point:
-    """A planned evaluation point: which kind, its index, and the physics it sets."""
-
-    kind: str
-    point: int
-    perturbation: tuple[tuple[str, float], ...] = ()
-
-    def row(self, returns: Sequence[float]) -> EvalRow:
-        (p1, v1), (p2, v2) = (list(self.perturbation) + [(None, None)] * 2)[:2]
-        return EvalRow(self.kind, self.point, p1, v1, p2, v2, tuple(float(r) for r in returns))
+def _row(point: Point, returns: Sequence[float]) -> EvalRow:
+    (p1, v1), (p2, v2) = (list(point.perturbation) + [(None, None)] * 2)[:2]
+    return EvalRow(point.kind, point.point, p1, v1, p2, v2, tuple(float(r) for r in returns))
 
 
 TrainBestResponse = Callable[[Agent, EnvFactory, BestResponseConfig], Policy]
-
-
-def grid_parameters(decl: EnvironmentDecl, cfg: EvaluationConfig) -> tuple[str, str] | None:
-    """The two parameters of the grid, or None when there is no grid for this environment."""
-    if cfg.grid is False:
-        return None
-    if cfg.grid is True:
-        names = list(decl.robustness)
-        return (names[0], names[1]) if len(names) >= 2 else None
-    unknown = [name for name in cfg.grid if name not in decl.robustness]
-    if unknown:
-        known = ", ".join(decl.robustness) or "none"
-        raise UserError(
-            f"evaluation.grid of {decl.id!r} names {', '.join(map(repr, unknown))}, "
-            f"not a robustness parameter of it (declared: {known})"
-        )
-    return cfg.grid
-
-
-def plan_points(
-    decl: EnvironmentDecl, cfg: EvaluationConfig, has_adversary: bool | None = None
-) -> list[Point]:
-    """Every evaluation point of one trial, in the order ``evaluate`` runs them.
-
-    ``has_adversary``: whether the trial has an adversary to evaluate against (default: whether the
-    environment declares one). Sweep points enumerate the parameters in name order, each over its
-    values; grid point ``i * n2 + j`` sets parameter 1 to its i-th and parameter 2 to its j-th value.
-    """
-    if has_adversary is None:
-        has_adversary = decl.adversary is not None
-    points = []
-    if cfg.nominal:
-        points.append(Point("nominal", 0))
-    if cfg.adversary and has_adversary:
-        points.append(Point("adversary", 0))
-    if cfg.sweeps:
-        pairs = [
-            (name, float(v))
-            for name in sorted(decl.robustness)
-            for v in decl.robustness[name].values()
-        ]
-        points += [Point("sweep", i, (pair,)) for i, pair in enumerate(pairs)]
-    grid = grid_parameters(decl, cfg)
-    if grid is not None:
-        v1, v2 = (decl.robustness[name].values() for name in grid)
-        points += [
-            Point("grid", i * len(v2) + j, ((grid[0], float(a)), (grid[1], float(b))))
-            for i, a in enumerate(v1)
-            for j, b in enumerate(v2)
-        ]
-    if cfg.best_response is not None:
-        points.append(Point("best_response", 0))
-    return points
-
-
-def count_points(
-    decl: EnvironmentDecl, cfg: EvaluationConfig, has_adversary: bool | None = None
-) -> int:
-    """Number of evaluation points per trial (each plays ``cfg.episodes`` episodes)."""
-    return len(plan_points(decl, cfg, has_adversary))
-
-
-def env_steps(
-    decl: EnvironmentDecl, cfg: EvaluationConfig, horizon: int, has_adversary: bool | None = None
-) -> int:
-    """Upper bound of environment steps of one trial's evaluation (best-response training included)."""
-    steps = count_points(decl, cfg, has_adversary) * cfg.episodes * horizon
-    return steps + (cfg.best_response.steps if cfg.best_response is not None else 0)
 
 
 def episode_seeds(cfg: EvaluationConfig, kind: str, point: int, n_episodes: int) -> np.ndarray:
@@ -256,7 +134,7 @@ def evaluate(
                 opponent = train_best_response(agent, make_env, cfg.best_response)
             returns = _play(envs, protagonist, opponent, point, cfg)
             for i in range(k):
-                yield i, point.row(returns[i])
+                yield i, _row(point, returns[i])
     finally:
         for env in envs:
             env.close()

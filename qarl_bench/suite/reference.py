@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import re
 import sys
+import typing
 from typing import Any
 
 from pydantic import BaseModel
@@ -17,15 +18,51 @@ from qarl_bench.api import AdversaryDecl, PerturbationDecl
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.suite.schema import (
     AlgorithmEntry,
+    BestResponseConfig,
     BudgetConfig,
     CurriculumEntry,
     EnvironmentCurriculum,
     EnvironmentEntry,
+    EvaluationConfig,
+    ReportConfig,
     Suite,
 )
 
 
+def _bounds(metadata: list[Any]) -> str:
+    """' 1..1000', ' >= 0', ' > 0' and ' (at most N)' from annotated-types constraints."""
+    found: dict[str, Any] = {}
+    for item in metadata:
+        for inner in getattr(item, "metadata", None) or [item]:  # a Field(...) holds its own list
+            for attr in ("gt", "ge", "lt", "le", "max_length"):
+                if getattr(inner, attr, None) is not None:
+                    found[attr] = getattr(inner, attr)
+    low = f" >= {found['ge']}" if "ge" in found else f" > {found['gt']}" if "gt" in found else ""
+    if "ge" in found and "le" in found:
+        text = f" {found['ge']}..{found['le']}"
+    elif "le" in found or "lt" in found:
+        text = low + (f" <= {found['le']}" if "le" in found else f" < {found['lt']}")
+    else:
+        text = low
+    return text + (f" (at most {found['max_length']})" if "max_length" in found else "")
+
+
+def _structure(annotation: Any) -> str:
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return _structure(args[0]) + _bounds(list(annotation.__metadata__))
+    if origin is typing.Literal:
+        return "Literal[" + ", ".join(repr(a) for a in args) + "]"
+    if origin is typing.Union:
+        return "Union[" + ", ".join(_structure(a) for a in args) + "]"
+    if origin is not None:
+        return f"{getattr(origin, '__name__', origin)}[{', '.join(_structure(a) for a in args)}]"
+    return _type(annotation)
+
+
 def _type(annotation: Any) -> str:
+    if "FieldInfo" in str(annotation):  # constrained members of a union: render them structurally
+        return _structure(annotation).replace("|", "\\|")
     text = getattr(annotation, "__name__", None) if isinstance(annotation, type) else None
     text = text or str(annotation)
     for noise in ("typing.", "qarl_bench.api.", "qarl_bench.suite.schema.", "qarl_bench.run.evaluation.",
@@ -58,9 +95,6 @@ def model_table(model: type[BaseModel]) -> list[str]:
 
 
 def render(registry: Registry) -> str:
-    from qarl_bench.report import ReportConfig
-    from qarl_bench.run.evaluation import BestResponseConfig, EvaluationConfig
-
     out = ["# Suite reference", "",
            "Generated from the models by `python -m qarl_bench.suite.reference`; do not edit by hand.", ""]
     sections: list[tuple[str, type[BaseModel]]] = [

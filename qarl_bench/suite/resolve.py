@@ -27,11 +27,10 @@ from pydantic import BaseModel, ValidationError
 from qarl_bench.api import AlgorithmComponent, CurriculumComponent, EnvironmentComponent, EnvironmentDecl
 from qarl_bench.errors import Problem, SuiteError, UserError, did_you_mean
 from qarl_bench.registry import Registry, default_registry
-from qarl_bench.report.config import ReportConfig
-from qarl_bench.run.evaluation import EvaluationConfig, env_steps, grid_parameters
 from qarl_bench.suite.loader import Located, load_file
 from qarl_bench.suite.overrides import apply as apply_overrides
 from qarl_bench.suite.plan import Plan, Trial
+from qarl_bench.suite.points import env_steps, grid_parameters
 from qarl_bench.suite.schema import (
     DEFAULT_PROFILE,
     MAX_SEEDS,
@@ -39,7 +38,9 @@ from qarl_bench.suite.schema import (
     AlgorithmEntry,
     CurriculumEntry,
     EnvironmentEntry,
+    EvaluationConfig,
     MatrixFilter,
+    ReportConfig,
     Suite,
     algorithm_id,
     apply_profile,

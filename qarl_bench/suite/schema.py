@@ -1,8 +1,10 @@
 """The suite file's schema (pydantic v2, unknown keys are errors) and profile overrides.
 
 The component-specific blocks (an algorithm's ``params``, a curriculum's parameters, an environment's
-adversary and robustness, ``evaluation`` and ``report``) are validated by the models their owners declare,
-at resolve time, with their locations kept.
+adversary and robustness) are validated by the models their owners declare, at resolve time, with their
+locations kept; so are ``evaluation`` and ``report``, by ``EvaluationConfig`` and ``ReportConfig`` below
+(the host's own blocks: their models live here so that validating a suite needs neither the runner nor
+the report writer).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, NonNegativeInt, PositiveInt, field_validator, model_validator
 
-from qarl_bench.api import Params
+from qarl_bench.api import Params, added_option
 from qarl_bench.suite.loader import Located
 
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
@@ -160,6 +162,94 @@ class MatrixFilter(Params):
     environment: str | list[str] | None = None
     algorithm: str | list[str] | None = None
     seed: int | list[int] | None = None
+
+
+# --------------------------------------------------------------------------------------------------
+# The host's blocks: evaluation (played by run.evaluation) and report (read by report.write)
+# --------------------------------------------------------------------------------------------------
+
+
+class BestResponseConfig(Params):
+    """A fresh adversary trained against the frozen protagonist: the worst case the protagonist meets."""
+
+    steps: PositiveInt = Field(
+        50_000, le=10**9, description="environment steps of the fresh adversary's training"
+    )
+    episodes_per_phase: PositiveInt = Field(
+        5, le=10_000, description="episodes per training iteration of the fresh adversary"
+    )
+    seed: int = Field(
+        2_000_000, ge=0, le=2**31 - 1,
+        description="base of the fresh adversary's training seeds (offset by trial seed)",
+    )
+
+
+class EvaluationConfig(Params):
+    """What the final evaluation of every trial measures (the suite's ``evaluation:`` block)."""
+
+    episodes: PositiveInt = Field(20, le=10_000, description="episodes per evaluation point and seed")
+    deterministic: bool = Field(
+        True,
+        description="evaluate the policies' mean actions; the released paper code evaluated "
+        "stochastic policies (set false to match it)",
+    )
+    seed: int = Field(
+        1_000_000, ge=0, le=2**31 - 1,
+        description="base of the evaluation episode seeds: separate from training seeds and the "
+        "same for every algorithm, so that comparisons are paired",
+    )
+    nominal: bool = Field(True, description="evaluate with no adversary and nominal physics")
+    adversary: bool = Field(True, description="evaluate against the trial's own final adversary")
+    sweeps: bool = Field(True, description="sweep each robustness parameter alone, no adversary")
+    grid: bool | tuple[str, str] = Field(
+        True,
+        description="2-D grid over two robustness parameters, no adversary (the paper's heatmaps); "
+        "true: the first two declared parameters; a pair names them",
+    )
+    best_response: BestResponseConfig | None = Field(
+        None, description="train a fresh adversary against the final protagonist and evaluate vs it"
+    )
+    curve_episodes: PositiveInt = Field(
+        2, le=1000, description="learning-curve episodes per iteration, each vs the adversary and nominal"
+    )
+
+    @field_validator("grid")
+    @classmethod
+    def _distinct(cls, grid: bool | tuple[str, str]) -> bool | tuple[str, str]:
+        if isinstance(grid, tuple) and grid[0] == grid[1]:
+            raise ValueError(f"the grid needs two different parameters, got {grid[0]!r} twice")
+        return grid
+
+
+class ReportConfig(Params):
+    """How results are aggregated and which outputs are written."""
+
+    reference: str = Field(
+        "sac",
+        description="algorithm label that scores are normalised to (its mean nominal return per "
+        "environment) and that the probability of improvement compares against",
+    )
+    normalise: Literal["nominal", "same-measure"] = added_option(
+        "nominal", "what the normalised table divides each measure by: the reference's mean "
+        "nominal return (one scale per environment for every measure), or the reference's mean of "
+        "the same measure (e.g. sweep mean by the reference's sweep mean: relative robustness)"
+    )
+    metric: str = Field("iqm", description="the aggregate over seeds shown in the tables (a metric)")
+    cvar: float = Field(0.1, gt=0, le=1, description="CVaR level: the worst fraction of points averaged")
+    bootstrap: PositiveInt = Field(
+        2000, le=1_000_000, description="bootstrap resamples per confidence interval"
+    )
+    confidence: float = Field(0.95, gt=0, lt=1, description="coverage of the confidence intervals")
+    bootstrap_seed: int = Field(0, description="seed of the bootstrap, so reports are reproducible")
+    formats: tuple[str, ...] | None = Field(
+        None, description="reporters to run, e.g. [markdown, csv] (default: every default reporter)"
+    )
+    band_min_seeds: PositiveInt = Field(
+        5,
+        description="learning-curve and sweep bands are bootstrap CIs of the mean from this many "
+        "seeds on, the min-max over seeds below it",
+    )
+    dpi: PositiveInt = Field(100, le=1200, description="resolution of the figures")
 
 
 class Suite(Params):
