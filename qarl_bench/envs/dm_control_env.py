@@ -21,7 +21,7 @@ from dm_control.suite.base import Task
 
 from qarl_bench.api import EnvironmentDecl
 from qarl_bench.envs.base import MujocoTwoPlayerEnv
-from qarl_bench.envs.dm_tasks import EXTRA_TASKS
+from qarl_bench.envs.dm_tasks import EXTRA_TASKS, initial_start, upright_start
 from qarl_bench.errors import UserError, did_you_mean
 
 # Tasks ended early: quadruped episodes stop once the torso is no longer upright (PAPER.md).
@@ -99,8 +99,6 @@ class DmControlEnv(MujocoTwoPlayerEnv):
         if start != "suite":
             if domain != "quadruped":
                 raise UserError("options.start is for quadruped tasks")
-            from qarl_bench.envs.navigation import initial_start, upright_start
-
             begin = upright_start if start == "upright" else initial_start
             self.task.initialize_episode = types.MethodType(begin, self.task)
         default = 0.0 if domain in UPRIGHT_TERMINATION else None

@@ -1,8 +1,13 @@
 """What every reporter is handed: the data, the settings, the output folder, and the tables and
-figures (computed once, on first use, and shared by every output)."""
+figures (computed once, on first use, and shared by every output).
+
+The context holds data only: the functions that compute the sections (``report.document``) and the
+figures (``report.figures``) are given to it by ``write_report``, since both read the context.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -47,6 +52,8 @@ class ReportContext:
     out: Path
     metrics: dict[str, MetricComponent]  # the registered metrics, by name
     formats: tuple[str, ...] = ()
+    build_sections: Callable[[ReportContext], list[Section]] | None = None
+    build_figures: Callable[[ReportContext], dict[str, list[Figure]]] | None = None
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -68,15 +75,15 @@ class ReportContext:
     @cached_property
     def figures(self) -> dict[str, list[Figure]]:
         """Figures by section name, rendered once."""
-        from qarl_bench.report.figures import all_figures
-
-        return all_figures(self)
+        if self.build_figures is None:
+            raise RuntimeError("this ReportContext was made without build_figures")
+        return self.build_figures(self)
 
     @cached_property
     def sections(self) -> list[Section]:
-        from qarl_bench.report.document import sections
-
-        return sections(self)
+        if self.build_sections is None:
+            raise RuntimeError("this ReportContext was made without build_sections")
+        return self.build_sections(self)
 
     def section_figures(self, section: Section) -> list[Figure]:
         return [f for group in section.figure_groups for f in self.figures.get(group, [])]

@@ -12,6 +12,8 @@ from qarl_bench.errors import UserError, did_you_mean
 from qarl_bench.report.config import ReportConfig
 from qarl_bench.report.context import ReportContext
 from qarl_bench.report.data import load
+from qarl_bench.report.document import sections
+from qarl_bench.report.figures import all_figures
 
 
 def _config(config: ReportConfig | dict[str, Any] | None, runs) -> ReportConfig:
@@ -64,7 +66,8 @@ def write_report(
                         f"{did_you_mean(cfg.metric, metrics)} (known: {', '.join(metrics)})")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ctx = ReportContext(data, cfg, out, metrics, tuple(names))
+    ctx = ReportContext(data, cfg, out, metrics, tuple(names), build_sections=sections,
+                        build_figures=all_figures)
     written = set()
     for name in names:
         written.update(registry.get("reporter", name).write(ctx))
