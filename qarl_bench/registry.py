@@ -173,6 +173,20 @@ def make_plugin_manager() -> tuple[pluggy.PluginManager, dict[int, str]]:
     return pm, sources
 
 
+def _call(hook_name: str, source: str, function: Any, registry: Registry) -> None:
+    """One hook implementation's call. With ``QARL_BENCH_TRACE`` set, a line to stderr before it and
+    one after it with what it added (the host calls each implementation itself, to know its source,
+    so pluggy's own tracing never sees these calls)."""
+    if not os.environ.get("QARL_BENCH_TRACE"):
+        function(registry=registry)
+        return
+    print(f"qarl-bench trace: {hook_name}(registry) -> {source}", file=sys.stderr)
+    before = {(e.kind, e.name) for e in registry.entries()}
+    function(registry=registry)
+    added = [f"{e.kind} {e.name}" for e in registry.entries() if (e.kind, e.name) not in before]
+    print(f"qarl-bench trace: {hook_name} <- {source}: {', '.join(added) or 'nothing'}", file=sys.stderr)
+
+
 def build_registry() -> Registry:
     pm, sources = make_plugin_manager()
     registry = Registry()
@@ -186,7 +200,7 @@ def build_registry() -> Registry:
     ):
         for impl in reversed(getattr(pm.hook, hook_name).get_hookimpls()):
             registry._source = sources.get(id(impl.plugin), impl.plugin_name)
-            impl.function(registry=registry)
+            _call(hook_name, registry._source, impl.function, registry)
     registry._source = "<host>"
     return registry
 
