@@ -1,0 +1,238 @@
+"""The package's import graph: no cycle, no import from a lower layer to a higher one, and built-ins
+that import only the public surface.
+
+The graph is read from the source (``ast``): module-level imports and the imports inside functions
+alike, so a lazy import cannot hide a cycle. Imports under ``if TYPE_CHECKING:`` are left out (they
+never run). An import of a package's submodule is an edge to the submodule, not to the package.
+
+The layers, lowest first; a module may import its own layer and the ones below:
+
+| layer | modules | what it is |
+|---|---|---|
+| 0 | ``qarl_bench`` (the facade), ``api``, ``hookspecs``, ``errors`` | the contracts |
+| 1 | ``envs``, ``sac`` | the kits a plugin builds on |
+| 2 | ``builtins`` | the built-in plugins |
+| 3 | ``registry``, ``store`` | plugins loaded; the run store |
+| 4 | ``suite`` | YAML -> Plan |
+| 5 | ``run`` | Plan -> store |
+| 6 | ``report`` | store -> report |
+| 7 | ``cli``, ``testing``, ``scaffold`` | entry points |
+
+A built-in imports only the public surface: ``qarl_bench``, ``api``, ``hookspecs``, ``errors``,
+``sac`` and ``envs`` (and their submodules), and the built-ins themselves. Three built-ins register
+host implementations and import them, listed in ``HOST_IMPLEMENTATIONS`` below with the reason.
+The registry loads the built-ins by name (``registry.BUILTINS``), which is no import edge.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).parents[1] / "qarl_bench"
+
+LAYERS: dict[str, int] = {
+    "qarl_bench": 0, "qarl_bench.api": 0, "qarl_bench.hookspecs": 0, "qarl_bench.errors": 0,
+    "qarl_bench.envs": 1, "qarl_bench.sac": 1,
+    "qarl_bench.builtins": 2,
+    "qarl_bench.registry": 3, "qarl_bench.store": 3,
+    "qarl_bench.suite": 4,
+    "qarl_bench.run": 5,
+    "qarl_bench.report": 6,
+    "qarl_bench.cli": 7, "qarl_bench.testing": 7, "qarl_bench.scaffold": 7,
+}
+
+PUBLIC = ("qarl_bench", "qarl_bench.api", "qarl_bench.hookspecs", "qarl_bench.errors", "qarl_bench.sac",
+          "qarl_bench.envs", "qarl_bench.builtins")
+
+HOST_IMPLEMENTATIONS = {  # (built-in, what it imports): why
+    ("qarl_bench.builtins.executors", "qarl_bench.run.executor"): "registers the host's executors",
+    ("qarl_bench.builtins.executors", "qarl_bench.run.ray_executor"): "registers the Ray executor",
+    ("qarl_bench.builtins.metrics", "qarl_bench.report.aggregate"): "registers the aggregate metrics",
+    ("qarl_bench.builtins.reporters", "qarl_bench.report.formats"): "registers the report writers",
+}
+
+
+def modules() -> dict[str, tuple[Path, bool]]:
+    """Dotted name -> (file, whether it is a package's ``__init__``)."""
+    found = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+        package = parts[-1] == "__init__"
+        found[".".join(parts[:-1] if package else parts)] = (path, package)
+    return found
+
+
+def _type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def imports(name: str, path: Path, package: bool, known: dict) -> set[str]:
+    """The package modules ``name`` imports anywhere in its body."""
+
+    def owner(dotted: str) -> str | None:
+        while dotted and dotted not in known:
+            dotted = dotted.rpartition(".")[0]
+        return dotted or None
+
+    found: set[str | None] = set()
+
+    class Visitor(ast.NodeVisitor):
+        def visit_If(self, node: ast.If) -> None:
+            if _type_checking(node.test):
+                for child in node.orelse:
+                    self.visit(child)
+            else:
+                self.generic_visit(node)
+
+        def visit_Import(self, node: ast.Import) -> None:
+            found.update(owner(a.name) for a in node.names if a.name.split(".")[0] == "qarl_bench")
+
+        def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
+            base = node.module or ""
+            if node.level:
+                anchor = name if package else name.rpartition(".")[0]
+                for _ in range(node.level - 1):
+                    anchor = anchor.rpartition(".")[0]
+                base = f"{anchor}.{base}" if base else anchor
+            if base.split(".")[0] != "qarl_bench":
+                return
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                found.add(sub if sub in known else owner(base))
+
+    Visitor().visit(ast.parse(path.read_text(), str(path)))
+    found.discard(None)
+    found.discard(name)
+    return {f for f in found if f is not None}
+
+
+def graph() -> dict[str, set[str]]:
+    known = modules()
+    return {name: imports(name, path, package, known) for name, (path, package) in known.items()}
+
+
+def within(module: str, prefix: str) -> bool:
+    """``module`` is ``prefix`` or lies below it (``qarl_bench`` alone is the facade module)."""
+    return module == prefix or prefix != "qarl_bench" and module.startswith(prefix + ".")
+
+
+def layer(module: str) -> int | None:
+    owners = [prefix for prefix in LAYERS if within(module, prefix)]
+    return LAYERS[max(owners, key=len)] if owners else None
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found = []
+    for root in sorted(edges):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(edges[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(edges.get(child, ())))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return found
+
+
+def test_the_graph_is_read():  # the test below would pass on an empty graph
+    edges = graph()
+    assert "qarl_bench.api" in edges["qarl_bench.sac.params"]
+    assert "qarl_bench.builtins.qarl_agent" in edges["qarl_bench.builtins.qarl"]  # inside build()
+    assert "qarl_bench.builtins.qarl" not in edges["qarl_bench.builtins.qarl_agent"]  # TYPE_CHECKING
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_no_import_cycle():
+    assert cycles(graph()) == []
+
+
+def test_every_module_has_a_layer():
+    assert [m for m in graph() if layer(m) is None] == []
+
+
+def test_no_import_from_a_lower_layer_to_a_higher_one():
+    upward = []
+    for source, targets in graph().items():
+        for target in sorted(targets):
+            if (source, target) in HOST_IMPLEMENTATIONS:
+                continue
+            if layer(target) > layer(source):
+                upward.append(f"{source} (layer {layer(source)}) imports {target} (layer {layer(target)})")
+    assert upward == []
+
+
+def test_builtins_import_only_the_public_surface():
+    outside = []
+    for source, targets in graph().items():
+        if not source.startswith("qarl_bench.builtins"):
+            continue
+        for target in sorted(targets):
+            public = any(within(target, p) for p in PUBLIC)
+            if not public and (source, target) not in HOST_IMPLEMENTATIONS:
+                outside.append(f"{source} imports {target}")
+    assert outside == []
+
+
+def test_every_exception_is_still_needed():
+    edges = graph()
+    assert [pair for pair in HOST_IMPLEMENTATIONS if pair[1] not in edges.get(pair[0], set())] == []
+
+
+LIGHT = """
+import contextlib, io, json, sys
+from qarl_bench.cli import main
+codes = []
+for argv in (["validate", "suites/navigation.yaml", "suites/ablations.yaml", "suites/gym-rarl.yaml"],
+             ["plan", "suites/mujoco.yaml", "--profile", "quick"], ["plugins"]):
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        codes.append(main(argv))
+heavy = sorted({m.split(".")[0] for m in sys.modules} & {"torch", "matplotlib"})
+print(json.dumps({"codes": codes, "heavy": heavy}))
+"""
+
+
+def test_validate_plan_and_plugins_import_no_torch():
+    """Registration and resolving read every plugin's params but never train: no torch (10 s of a
+    cold start), no matplotlib (scipy comes with dm_control's suite, which validate loads models
+    from). In a fresh interpreter, since the tests import them."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": str(PACKAGE.parent), "MUJOCO_GL": "disable"}
+    out = subprocess.run([sys.executable, "-c", LIGHT], cwd=PACKAGE.parent, env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.splitlines()[-1]) == {"codes": [0, 0, 0], "heavy": []}
