@@ -19,7 +19,7 @@ from typing import Any
 import yaml
 
 from qarl_bench.errors import UserError
-from qarl_bench.suite.loader import Located, Path_
+from qarl_bench.suite.loader import MAX_DEPTH, MAX_NODES, Located, Path_, control_character
 from qarl_bench.suite.schema import algorithm_id, environment_id
 
 _TOKEN = re.compile(r"([A-Za-z_][\w-]*)|\[([^\]]+)\]|(\.)")
@@ -56,9 +56,36 @@ def parse(text: str) -> tuple[list[str | tuple[str]], Any]:
         parsed = yaml.safe_load(value) if value.strip() else ""
     except yaml.YAMLError as exc:
         raise UserError(f"--set {text}: the value is not YAML ({str(exc).splitlines()[0]})") from None
+    except RecursionError:
+        raise UserError(f"--set {text}: the value is nested more than {MAX_DEPTH} levels deep") from None
+    _check_value(parsed, text)
     if isinstance(parsed, str) and _NUMBER.fullmatch(parsed.strip()):
         parsed = float(parsed)  # YAML 1.1 reads 3e-4 as text; a researcher means a number
     return tokens, parsed
+
+
+def _check_value(value: Any, text: str) -> None:
+    """The limits a suite file has (``qarl_bench.suite.loader``): nesting, size with aliases expanded,
+    and no control character in a string."""
+    count = 0
+
+    def walk(node: Any, depth: int) -> None:
+        nonlocal count
+        count += 1
+        if depth > MAX_DEPTH:
+            raise UserError(f"--set {text}: the value is nested more than {MAX_DEPTH} levels deep")
+        if count > MAX_NODES:
+            raise UserError(f"--set {text}: the value has more than {MAX_NODES} entries")
+        if isinstance(node, str):
+            bad = control_character(node)
+            if bad is not None:
+                raise UserError(f"--set {text}: control character {bad!r} in a string")
+        children = [*node.keys(), *node.values()] if isinstance(node, dict) else (
+            node if isinstance(node, list) else [])
+        for child in children:
+            walk(child, depth + 1)
+
+    walk(value, 0)
 
 
 def _select(items: list, selector: str, list_key: str | None, text: str) -> int:

@@ -591,7 +591,7 @@ def check_grids(scope: Scope, envs: list[EnvironmentDecl], evaluation: Evaluatio
         except UserError as exc:
             written = scope.doc.data.get("evaluation", {})
             key = ("evaluation", "grid") if "grid" in written else ("evaluation",)
-            scope.fail(key, f"environment {env.id!r}: {exc}")
+            scope.fail(key, str(exc))  # names the environment
             ok = False
     return ok
 
@@ -653,10 +653,13 @@ def resolve_document(doc: Located, profile: str | None, registry: Registry,
         raise SuiteError(scope.problems)
     scope.curricula = {k: v.model_dump() for k, v in suite.curricula.items()}
     resolved_envs = [resolve_environment(scope, i, e) for i, e in enumerate(suite.environments)]
-    envs = [e for e in resolved_envs if e is not None]
+    envs: list[EnvironmentDecl] = []
+    for i, env in enumerate(resolved_envs):
+        if env is not None and any(e.id == env.id for e in envs):
+            scope.fail(("environments", i), f"two environments share the id {env.id!r}: give one an id:")
+        elif env is not None:
+            envs.append(env)
     ids = [e.id for e in envs]
-    for dup in sorted({i for i in ids if ids.count(i) > 1}):
-        scope.fail(("environments",), f"two environments share the id {dup!r}: give one an id:")
     algos = [a for i, e in enumerate(suite.algorithms) for a in resolve_algorithm(scope, i, e)]
     labels = sorted({a.label for a in algos})
     for algo in algos:
@@ -703,21 +706,21 @@ def validate_file(path: str | Path, registry: Registry | None = None,
                   overrides: Sequence[str] = ()) -> list[Plan]:
     """Every profile of a suite file (the default first), or a SuiteError with every problem of all.
 
-    A problem of the suite without a profile is reported once; one that only a profile has says which.
+    A problem of the suite without a profile is reported once; one that only a profile has says which
+    (and is left out where an earlier profile already reported a problem at the same place).
     """
     doc = load_file(path)
     registry = registry or default_registry()
     plans: list[Plan] = []
     problems: list[Problem] = []
-    seen: set[Problem] = set()
+    seen: set[tuple[str, int, int]] = set()
     for profile in [DEFAULT_PROFILE, *_profile_names(doc.data)]:
         try:
             plans.append(resolve_document(doc, profile, registry, overrides))
         except SuiteError as exc:
-            for p in exc.problems:
-                if p in seen:
-                    continue
-                seen.add(p)
+            fresh = [p for p in exc.problems if (p.file, p.line, p.col) not in seen]
+            seen.update((p.file, p.line, p.col) for p in fresh)
+            for p in fresh:
                 problems.append(p if profile == DEFAULT_PROFILE else
                                 Problem(p.file, p.line, p.col, f"profile {profile!r}: {p.message}"))
     if problems:

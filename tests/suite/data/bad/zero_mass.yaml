@@ -1,0 +1,6 @@
+name: bad
+environments:
+  - preset: cartpole-swingup
+    robustness: {cart_mass: {range: [0, 2]}}
+algorithms: [random]
+# expect: 4:29 robustness.cart_mass: a mass (or mass scale) must be positive, the range starts at 0
