@@ -1,4 +1,4 @@
-"""``qarl-bench``: validate, plan, run, report, plugins, render.
+"""``qarl-bench``: validate, plan, run, report, plugins, render, verify.
 
 Exit codes: 0 ok; 1 a trial failed (run) or an internal error; 2 bad input or usage; 130 interrupted.
 Messages for users are single lines; tracebacks of internal errors go to a log file, never the screen.
@@ -50,6 +50,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--rerun-failed", action="store_true", help="retry trials that failed before")
     r.add_argument("--seed-batch", type=_positive, default=None,
                    help="seeds trained together per process (default: the suite's seed_batch)")
+    r.add_argument("--timeout", type=_seconds, default=None, metavar="SECONDS",
+                   help="stop a trial group running longer and store it failed (default: the suite's "
+                        "budget.timeout, else none)")
+    r.add_argument("--max-retries", type=_count_arg, default=2, metavar="N",
+                   help="times a group whose worker process died is retried from its checkpoint "
+                        "(default 2)")
     r.add_argument("--plain", action="store_true", help="plain progress lines even on a terminal")
     r.add_argument("--live", action="append", default=[], metavar="REPORTER",
                    help="follow the run with a live reporter, e.g. tensorboard (repeatable)")
@@ -71,6 +77,11 @@ def _parser() -> argparse.ArgumentParser:
     ren.add_argument("--format", choices=("gif", "mp4"), default="gif",
                      help="gif (default) or mp4 (needs the video extra)")
     ren.add_argument("--out", default=None, help="video folder (default RUN_DIR/videos)")
+    ver = sub.add_parser("verify", help="train the start of a stored trial again and compare digests")
+    ver.add_argument("run", metavar="RUN_DIR")
+    ver.add_argument("--trial", required=True, metavar="ID")
+    ver.add_argument("--iterations", type=_positive, default=1, metavar="N",
+                     help="training iterations to repeat (default 1)")
     return p
 
 
@@ -87,6 +98,26 @@ def _positive(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}")
+    return value
+
+
+def _count_arg(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
     return value
 
 
@@ -160,7 +191,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
-                       live=False if args.plain else None, live_reporters=tuple(args.live))
+                       live=False if args.plain else None, live_reporters=tuple(args.live),
+                       timeout=args.timeout, max_retries=args.max_retries)
     state = "interrupted" if summary.interrupted else "finished"
     print(f"{out}: {state}; {summary.executed} trial(s) executed, {summary.done} done, "
           f"{summary.failed} failed, {summary.skipped} already complete")
@@ -219,8 +251,21 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_verify(args: argparse.Namespace) -> int:
+    from qarl_bench.run.verify import verify
+
+    verdict = verify(Path(args.run), args.trial, args.iterations)
+    if verdict.ok:
+        print(f"match: trial {verdict.trial} reproduces its stored digests for {verdict.iterations} "
+              "iteration(s)")
+        return 0
+    print(f"mismatch: trial {verdict.trial} differs from its stored digest at iteration "
+          f"{verdict.mismatch} (of {verdict.iterations} repeated)")
+    return 1
+
+
 COMMANDS = {"validate": cmd_validate, "plan": cmd_plan, "run": cmd_run, "report": cmd_report,
-            "plugins": cmd_plugins, "render": cmd_render}
+            "plugins": cmd_plugins, "render": cmd_render, "verify": cmd_verify}
 
 
 def _log_path() -> Path:
@@ -244,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except UserError as exc:
         print(f"qarl-bench: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_code
     except KeyboardInterrupt:
         print("qarl-bench: interrupted", file=sys.stderr)
         return 130

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import errno
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -11,6 +12,40 @@ class UserError(Exception):
     """Bad input or usage. The CLI prints ``str(error)`` and exits 2."""
 
     exit_code = 2
+
+
+class StorageError(UserError):
+    """A run folder that cannot be written (disk full, read-only): one line naming the folder and its
+    free space, exit 1. What was stored stays intact; the same command resumes once there is room."""
+
+    exit_code = 1
+
+    @classmethod
+    def writing(cls, folder, error: BaseException) -> StorageError:
+        import shutil
+
+        try:
+            free = f"{shutil.disk_usage(folder).free / 2**20:,.0f} MiB free"
+        except OSError:
+            free = "free space unknown"
+        reason = getattr(error, "strerror", None) or str(error)
+        return cls(f"cannot write to {folder}: {reason} ({free}); make room (or make it writable) "
+                   "and run the same command again to resume")
+
+
+STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EFBIG})
+
+
+def is_storage_error(error: BaseException) -> bool:
+    """Whether ``error`` says that a file could not be written (torch's writer loses the errno)."""
+    if isinstance(error, OSError):
+        return error.errno in STORAGE_ERRNOS
+    text = str(error).lower()
+    if isinstance(error, RuntimeError):
+        return "file write failed" in text
+    if error.__class__.__name__ == "OperationalError":  # sqlite3's
+        return any(s in text for s in ("disk is full", "readonly database", "disk i/o error"))
+    return False
 
 
 @dataclass(frozen=True)

@@ -31,9 +31,17 @@ CREATE TABLE IF NOT EXISTS evaluations (
   value_2 REAL, returns TEXT, return_mean REAL, return_std REAL, episodes INTEGER,
   PRIMARY KEY (trial_id, kind, point));
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);
+CREATE TABLE IF NOT EXISTS digests (
+  trial_id TEXT, iteration INTEGER, digest TEXT, PRIMARY KEY (trial_id, iteration));
 """
 
 STATUSES = ("pending", "running", "done", "failed")
+SCHEMA_COLUMNS = {
+    "trials": ["id", "status", "config", "error", "env_steps", "updates", "wall_s"],
+    "curves": ["trial_id", "iteration", "metric", "value", "env_steps", "updates", "wall_s"],
+    "evaluations": ["trial_id", "kind", "point", "returns", "return_mean", "episodes"],
+    "meta": ["key", "value"],
+}
 
 
 class RunLock:
@@ -96,6 +104,27 @@ def _create_atomically(path: Path) -> None:
 class Store:
     def __init__(self, path: Path, readonly: bool = False):
         self.path = Path(path)
+        try:
+            self._open(readonly)
+        except sqlite3.DatabaseError as exc:
+            if exc.__class__ is sqlite3.OperationalError and "not a database" not in str(exc):
+                raise
+            raise UserError(f"{self.path} is not a qarl-bench run store ({exc}); move it away to "
+                            "start a new run in this folder") from None
+        missing = self._missing_columns()
+        if missing:
+            self.db.close()
+            raise UserError(f"{self.path} is not a qarl-bench run store (it lacks "
+                            f"{', '.join(missing)}); move it away to start a new run in this folder")
+
+    def _missing_columns(self) -> list[str]:
+        missing = []
+        for table, columns in SCHEMA_COLUMNS.items():
+            have = {r[1] for r in self.db.execute(f"PRAGMA table_info({table})")}
+            missing += [f"{table}.{c}" for c in columns if c not in have]
+        return missing
+
+    def _open(self, readonly: bool) -> None:
         if readonly:
             if not self.path.exists():
                 raise UserError(f"{self.path}: no run store here")
@@ -115,6 +144,7 @@ class Store:
                 raise UserError(f"{self.path}: not a readable run store ({exc}); move it away to "
                                 "start the run afresh") from None
         self.db.row_factory = sqlite3.Row
+        self.db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()  # garbage fails here
 
     def close(self) -> None:
         self.db.close()
@@ -185,8 +215,19 @@ class Store:
     def truncate_curve(self, trial_id: str, after_iteration: int) -> None:
         """Drop curve points past a checkpoint (they are recomputed identically on resume)."""
         with self.db:
-            self.db.execute("DELETE FROM curves WHERE trial_id=? AND iteration>?",
-                            (trial_id, after_iteration))
+            for table in ("curves", "digests"):
+                self.db.execute(f"DELETE FROM {table} WHERE trial_id=? AND iteration>?",
+                                (trial_id, after_iteration))
+
+    def add_digest(self, trial_id: str, iteration: int, digest: str) -> None:
+        with self.db:
+            self.db.execute("INSERT OR REPLACE INTO digests VALUES (?, ?, ?)",
+                            (trial_id, iteration, digest))
+
+    def digests(self, trial_id: str) -> dict[int, str]:
+        """Per iteration, the hash of a trial's trajectory (and at checkpoints its state): verify's."""
+        rows = self.db.execute("SELECT iteration, digest FROM digests WHERE trial_id=?", (trial_id,))
+        return {r[0]: r[1] for r in rows}
 
     def add_evaluation(self, trial_id: str, row: Any) -> None:
         returns = [float(r) for r in row.returns]
@@ -195,6 +236,10 @@ class Store:
                 "INSERT OR REPLACE INTO evaluations VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (trial_id, row.kind, row.point, row.parameter_1, row.value_1, row.parameter_2,
                  row.value_2, json.dumps(returns), row.return_mean, row.return_std, row.episodes))
+
+    def curve_iterations(self, trial_id: str) -> set[int]:
+        rows = self.db.execute("SELECT DISTINCT iteration FROM curves WHERE trial_id=?", (trial_id,))
+        return {r[0] for r in rows}
 
     def evaluated_points(self, trial_id: str) -> set[tuple[str, int]]:
         rows = self.db.execute("SELECT kind, point FROM evaluations WHERE trial_id=?", (trial_id,))
@@ -205,5 +250,5 @@ class Store:
             self.db.execute("DELETE FROM evaluations WHERE trial_id=?", (trial_id,))
 
     def rows(self, table: str) -> list[dict[str, Any]]:
-        assert table in ("trials", "curves", "evaluations", "meta")
+        assert table in ("trials", "curves", "evaluations", "meta", "digests")
         return [dict(r) for r in self.db.execute(f"SELECT * FROM {table}")]

@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from qarl_bench.registry import default_registry
+from qarl_bench.errors import StorageError, is_storage_error
+from qarl_bench.registry import Registry, default_registry
 from qarl_bench.run.manifest import write_manifest
 from qarl_bench.run.progress import Progress
-from qarl_bench.run.worker import GroupJob, group_id
+from qarl_bench.run.worker import GroupJob, GroupResult, group_id
 from qarl_bench.store import RunLock, Store
 from qarl_bench.suite.plan import Plan, Trial, group_trials
 
 MAX_AUTO_BATCH = 8
+MAX_RETRIES = 2
 
 
 @dataclass
@@ -40,13 +43,13 @@ def default_jobs() -> int:
 
 
 def batch_size(trial: Trial, override: int | None, configurations: int = 1, jobs: int = 1,
-               seeds: int = MAX_AUTO_BATCH) -> int:
+               seeds: int = MAX_AUTO_BATCH, registry: Registry | None = None) -> int:
     """Seeds per process: the suite's or command line's choice; 'auto' keeps every core busy.
 
     'auto' stacks up to 8 seeds of one configuration (faster per seed than one process each, see
     benchmarks/), but splits them when there are fewer configurations than worker processes.
     """
-    registry = default_registry()
+    registry = registry or default_registry()
     caps = registry.get("algorithm", trial.algorithm).capabilities
     if not caps.seed_batching:
         return 1
@@ -78,9 +81,17 @@ def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
 
 def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str = "local",
              rerun_failed: bool = False, seed_batch: int | None = None,
-             live: bool | None = None, live_reporters: tuple[str, ...] = ()) -> RunSummary:
+             live: bool | None = None, live_reporters: tuple[str, ...] = (),
+             timeout: float | None = None, max_retries: int = MAX_RETRIES,
+             registry: Registry | None = None) -> RunSummary:
+    """Run (or resume) a plan into ``run_dir``.
+
+    ``timeout`` (seconds per group attempt) overrides the suite's ``budget.timeout``; a worker that dies
+    is replaced and its group retried from its last checkpoint ``max_retries`` times. ``registry``
+    (default: the process-wide one) names the components the plan uses.
+    """
     run_dir = Path(run_dir)
-    registry = default_registry()
+    registry = registry or default_registry()
     executor_component = registry.find("executor", executor)
     if executor_component is None:
         from qarl_bench.errors import UserError, did_you_mean
@@ -98,19 +109,36 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
             raise UserError(f"no live reporter {name!r}{did_you_mean(name, known)}; "
                             f"known: {', '.join(known) or 'none'}")
         sinks.append(component.live(run_dir))
-    with RunLock(run_dir):
-        store = Store(run_dir / "results.sqlite")
-        try:
-            return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
-                               rerun_failed, seed_batch, live, sinks)
-        finally:
-            store.close()
-            for sink in sinks:
-                sink.close()
+    try:
+        with RunLock(run_dir):
+            store = Store(run_dir / "results.sqlite")
+            try:
+                return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
+                                   rerun_failed, seed_batch, live, sinks, timeout, max_retries,
+                                   registry)
+            finally:
+                store.close()
+                for sink in sinks:
+                    sink.close()
+    except StorageError:
+        _remove_temporaries(run_dir)
+        raise
+    except Exception as exc:
+        if not is_storage_error(exc):
+            raise
+        _remove_temporaries(run_dir)
+        raise StorageError.writing(run_dir, exc) from exc
+
+
+def _remove_temporaries(run_dir: Path) -> None:
+    """What a write that failed half way left behind (the workers are stopped by now)."""
+    for tmp in [run_dir / "manifest.tmp", *run_dir.glob("groups/*/checkpoint.tmp")]:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
 
 
 def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, seed_batch, live,
-                sinks=()):
+                sinks=(), timeout=None, max_retries=MAX_RETRIES, registry=None):
     write_manifest(run_dir, plan, store)
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
@@ -141,14 +169,16 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     failed_before = sum(1 for t in plan.trials if stored[t.id]["status"] == "failed"
                         and t not in todo)
     groups: list[list[Trial]] = []
-    for key_trials in _by_batch(todo, seed_batch, jobs):
+    for key_trials in _by_batch(todo, seed_batch, jobs, registry):
         groups += key_trials
     threads = 1
     jobs_list = []
     for members in groups:
         job = GroupJob(members, run_dir, threads=threads,
                        skip_training=all(t.id in skip_training for t in members),
-                       done_points={t.id: store.evaluated_points(t.id) for t in members})
+                       done_points={t.id: store.evaluated_points(t.id) for t in members},
+                       timeout=timeout or members[0].timeout, max_retries=max_retries,
+                       registry=registry)
         _write_trial_folders(run_dir, job)
         jobs_list.append(job)
     summary = RunSummary(executed=len(todo), done=0, failed=failed_before, skipped=skipped)
@@ -165,24 +195,40 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     by_id = {t.id: t for t in plan.trials}
 
     def on_event(event: tuple) -> None:
+        try:
+            store_event(event)
+        except Exception as exc:  # raised where the event was sent from: say it is the store
+            if is_storage_error(exc):
+                raise StorageError.writing(run_dir, exc) from exc
+            raise
+
+    def store_event(event: tuple) -> None:
         kind = event[0]
         if kind == "curve":
             _, tid, iteration, counters, metrics = event
             store.add_curve(tid, iteration, counters, metrics)
             for sink in sinks:
                 sink.curve(by_id[tid], iteration, counters, metrics)
+        elif kind == "digest":
+            store.add_digest(event[1], event[2], event[3])
         elif kind == "truncate":
             store.truncate_curve(event[1], event[2])
         elif kind == "eval":
             store.add_evaluation(event[1], event[2])
         elif kind == "progress":
             progress.update(event[1], event[2])
+        elif kind == "log":
+            progress.note(event[1], event[2])
 
     with progress:
         for job in jobs_list:
             store.mark_running([t.id for t in job.trials])
         try:
             for job, result in executor.run(jobs_list, on_event):
+                if result.fatal:  # the run folder cannot be written: no group can go on
+                    raise StorageError(result.error)
+                if result.ok and result.rows:
+                    result = _all_stored(store, job, result)
                 for t, counters in zip(job.trials, result.counters, strict=True):
                     store.finish(t.id, result.ok, result.error, counters)
                 summary.done += len(job.trials) if result.ok else 0
@@ -192,16 +238,36 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
             executor.stop()
             store.reset_interrupted()
             summary.interrupted = True
+        except BaseException:
+            executor.stop()
+            raise
     return summary
 
 
-def _by_batch(trials: list[Trial], override: int | None, jobs: int) -> list[list[list[Trial]]]:
+def _all_stored(store: Store, job: GroupJob, result: GroupResult) -> GroupResult:
+    """A group is done only when every row its worker produced is in the store: an executor that
+    lost events in transit turns it into a failure that a rerun repairs, never a silent gap."""
+    missing = []
+    for t, rows in zip(job.trials, result.rows, strict=True):
+        iterations = set(range(rows["iterations"])) - store.curve_iterations(t.id)
+        points = {tuple(p) for p in rows["evaluations"]} - store.evaluated_points(t.id)
+        if iterations or points:
+            missing.append(f"seed {t.seed}: {len(iterations)} curve iteration(s), "
+                           f"{len(points)} evaluation point(s)")
+    if not missing:
+        return result
+    return GroupResult(False, "results lost on the way to the store (" + "; ".join(missing) +
+                       "); run again to complete them", result.counters, result.events, result.rows)
+
+
+def _by_batch(trials: list[Trial], override: int | None, jobs: int,
+              registry: Registry | None = None) -> list[list[list[Trial]]]:
     by_key: dict[str, list[Trial]] = {}
     for t in trials:
         by_key.setdefault(t.group_key, []).append(t)
     by_size: dict[int, list[Trial]] = {}
     for members in by_key.values():
-        size = batch_size(members[0], override, len(by_key), jobs, len(members))
+        size = batch_size(members[0], override, len(by_key), jobs, len(members), registry)
         by_size.setdefault(size, []).extend(members)
     return [group_trials(ts, size) for size, ts in sorted(by_size.items())]
 

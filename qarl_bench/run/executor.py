@@ -2,55 +2,76 @@
 
 An executor is ``make(jobs) -> object`` with ``run(jobs, on_event) -> Iterator[(GroupJob, GroupResult)]``
 and ``stop()``. The driver consumes the iterator, writes every event to the store as it arrives, and
-calls ``stop()`` on Ctrl-C. The local executor is a process pool. A group that raises is caught inside
-its worker and reported as failed; a worker process that dies (killed, out of memory) breaks the pool,
-and every group still in it is reported failed with that reason (``--rerun-failed`` resumes them from
-their checkpoints).
+calls ``stop()`` on Ctrl-C. Every event of a group is handed to ``on_event`` before its result is
+yielded (the result says how many there were: ``GroupResult.events``).
+
+The local executor keeps ``jobs`` worker processes, each joined to the driver by one pipe: the driver
+sends a group down it, the worker sends the group's events and then its result back up the same pipe,
+so a result can never overtake an event. A group that raises is caught inside its worker and reported
+failed. A worker that dies (killed, out of memory, a crash in native code) is replaced and its group
+retried from its last checkpoint, up to ``GroupJob.max_retries`` times; then only that group fails,
+with the reason. A group running longer than ``GroupJob.timeout`` seconds is stopped and fails. A
+worker exits by itself within a second when the driver dies.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
-import queue
 import signal
 import threading
 import time
-import traceback
+from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
 
 from qarl_bench.run.worker import GroupJob, GroupResult, run_group
 
-_events: mp.Queue | None = None
+PARENT_POLL_S = 0.2
+LATE_EVENTS_S = 60.0  # how long a result waits for the events it announced
 
 
-def _init_worker(events: mp.Queue) -> None:
-    global _events
-    _events = events
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
-    parent = os.getppid()
+def _watch_parent(driver: int) -> None:
+    """Exit as soon as the driver is gone (reparented), even in the middle of a computation."""
 
-    def watch_parent() -> None:  # a driver killed outright must not leave workers training on
-        while os.getppid() == parent:
-            time.sleep(1.0)
+    def watch() -> None:
+        while os.getppid() == driver:
+            time.sleep(PARENT_POLL_S)
         os._exit(1)
 
-    threading.Thread(target=watch_parent, daemon=True, name="qarl-bench-parent-watch").start()
+    threading.Thread(target=watch, daemon=True, name="qarl-bench-parent-watch").start()
 
 
-def _emit(event: tuple) -> None:
-    assert _events is not None
-    _events.put(event)
+def _worker_main(conn: Connection, driver: int) -> None:
+    """A worker process: groups in, events and results out, until the driver says stop or dies.
 
-
-def _work(job: GroupJob) -> GroupResult:
-    return run_group(job, _emit)
+    The driver's pid comes as an argument, not from ``getppid()`` here: a driver killed while this
+    process was still starting would otherwise be mistaken for init, and the watch would never fire.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
+    _watch_parent(driver)
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            os._exit(1)
+        if job is None:
+            return
+        result = run_group(job, lambda event: conn.send(("event", event)))
+        try:
+            conn.send(("result", result))
+        except (BrokenPipeError, OSError):
+            os._exit(1)
 
 
 class InlineExecutor:
-    """Runs groups one after another in this process (``--jobs 1`` debugging, tests)."""
+    """Runs groups one after another in this process (``--jobs 1`` debugging, tests).
+
+    A timeout is enforced with an alarm signal when this is the main thread; a worker that dies here
+    takes the driver with it, so nothing is retried.
+    """
 
     def __init__(self, jobs: int = 1):
         self.jobs = 1
@@ -58,65 +79,198 @@ class InlineExecutor:
     def run(self, jobs: list[GroupJob], on_event: Callable[[tuple], None]
             ) -> Iterator[tuple[GroupJob, GroupResult]]:
         for job in jobs:
-            yield job, run_group(job, on_event)
+            with _alarm(job.timeout):
+                result = run_group(job, on_event)
+            yield job, result
 
     def stop(self) -> None:
         pass
 
 
+class GroupTimeout(Exception):
+    pass
+
+
+class _alarm:
+    def __init__(self, seconds: float | None):
+        self.seconds = seconds if threading.current_thread() is threading.main_thread() else None
+
+    def __enter__(self) -> None:
+        if self.seconds:
+            def expire(signum, frame):
+                raise GroupTimeout(f"the group ran past its timeout of {self.seconds:g} s")
+
+            self.previous = signal.signal(signal.SIGALRM, expire)
+            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.seconds:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self.previous)
+
+
+@dataclass
+class _Worker:
+    process: mp.process.BaseProcess
+    conn: Connection
+    job: GroupJob | None = None
+    deaths: int = 0  # deaths of earlier workers on this job
+    started: float = 0.0
+    received: int = 0  # events of this attempt so far
+    result: GroupResult | None = None  # a result waiting for events it announced
+    result_at: float = 0.0
+
+    def assign(self, job: GroupJob, deaths: int) -> None:
+        self.job, self.deaths, self.started = job, deaths, time.monotonic()
+        self.received, self.result = 0, None
+        self.conn.send(job)
+
+    def finish(self) -> tuple[GroupJob, GroupResult]:
+        assert self.job is not None and self.result is not None
+        done = self.job, self.result
+        self.job, self.result = None, None
+        return done
+
+
+def describe_exit(code: int | None) -> str:
+    if code is None:
+        return "vanished"
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"was killed by {name}"
+    return f"exited with code {code}"
+
+
 class LocalExecutor:
-    """A pool of ``jobs`` worker processes (spawned, so torch and MuJoCo start clean)."""
+    """``jobs`` worker processes (spawned, so torch and MuJoCo start clean), one pipe each."""
 
     def __init__(self, jobs: int):
         self.jobs = max(1, jobs)
         self.context = mp.get_context("spawn")
-        self.pool: ProcessPoolExecutor | None = None
+        self.workers: list[_Worker] = []
+        self.leaving: list[_Worker] = []
+
+    def _spawn(self) -> _Worker:
+        ours, theirs = self.context.Pipe(duplex=True)
+        process = self.context.Process(target=_worker_main, args=(theirs, os.getpid()),
+                                       name="qarl-bench-worker", daemon=True)
+        process.start()
+        theirs.close()  # so that the worker's death reads as end-of-file here
+        worker = _Worker(process, ours)
+        self.workers.append(worker)
+        return worker
+
+    def _retire(self, worker: _Worker, kill: bool = False) -> None:
+        """Stop a worker: killed at once, or told to exit and joined at the end (not waited for)."""
+        self.workers.remove(worker)
+        if kill:
+            worker.process.kill()
+            worker.process.join(timeout=10)
+        else:
+            with contextlib.suppress(OSError):
+                worker.conn.send(None)
+            self.leaving.append(worker)
+        worker.conn.close()
 
     def run(self, jobs: list[GroupJob], on_event: Callable[[tuple], None]
             ) -> Iterator[tuple[GroupJob, GroupResult]]:
-        events: mp.Queue = self.context.Queue()
-        self.pool = ProcessPoolExecutor(max_workers=min(self.jobs, max(1, len(jobs))),
-                                        mp_context=self.context, initializer=_init_worker,
-                                        initargs=(events,))
-        pending: dict[Future, GroupJob] = {self.pool.submit(_work, job): job for job in jobs}
+        queue: deque[tuple[GroupJob, int]] = deque((job, 0) for job in jobs)
         try:
-            while pending:
-                done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                self._drain(events, on_event)
-                for future in done:
-                    job = pending.pop(future)
-                    try:
-                        result = future.result()
-                    except BrokenProcessPool:
-                        result = GroupResult(False, "the worker process died (killed or out of "
-                                                    "memory)", [{} for _ in job.trials])
-                    except Exception:
-                        result = GroupResult(False, traceback.format_exc(),
-                                             [{} for _ in job.trials])
-                    self._drain(events, on_event)
-                    yield job, result
+            for _ in range(min(self.jobs, len(jobs))):
+                self._spawn()
+            while queue or any(w.job is not None for w in self.workers):
+                for worker in list(self.workers):
+                    if worker.job is None:
+                        if not queue:  # nothing left for it: let it go now, not at the end
+                            self._retire(worker)
+                            continue
+                        try:
+                            worker.assign(*queue.popleft())
+                        except OSError:  # it died while idle: the death counts against no group
+                            queue.appendleft((worker.job, worker.deaths))
+                            self._retire(worker, kill=True)
+                            self._spawn()
+                busy = [w for w in self.workers if w.job is not None]
+                if not busy:
+                    continue
+                wait([w.conn for w in busy] + [w.process.sentinel for w in busy],
+                     timeout=self._next_deadline(busy))
+                for worker in busy:
+                    yield from self._collect(worker, on_event, queue)
         finally:
-            self._drain(events, on_event)
             self.stop()
 
     @staticmethod
-    def _drain(events: mp.Queue, on_event: Callable[[tuple], None]) -> None:
-        while True:
-            try:
-                on_event(events.get_nowait())
-            except queue.Empty:
-                return
-            except (EOFError, OSError):
-                return
+    def _next_deadline(busy: list[_Worker]) -> float:
+        now = time.monotonic()
+        left = [w.started + w.job.timeout - now for w in busy if w.job.timeout]
+        return max(0.0, min([1.0, *left]))
+
+    def _collect(self, worker: _Worker, on_event: Callable[[tuple], None],
+                 queue: deque[tuple[GroupJob, int]]) -> Iterator[tuple[GroupJob, GroupResult]]:
+        job = worker.job
+        assert job is not None
+        try:
+            while worker.conn.poll():
+                kind, payload = worker.conn.recv()
+                if kind == "event":
+                    worker.received += 1
+                    on_event(payload)
+                else:
+                    worker.result, worker.result_at = payload, time.monotonic()
+                if worker.result is not None and worker.received >= worker.result.events:
+                    yield worker.finish()
+                    return
+        except (EOFError, OSError):  # the worker died; what it sent before is handled above
+            yield from self._died(worker, on_event, queue)
+            return
+        now = time.monotonic()
+        if worker.result is not None:
+            if now - worker.result_at > LATE_EVENTS_S:  # the driver finds what is missing
+                yield worker.finish()
+        elif job.timeout and now - worker.started > job.timeout:
+            self._retire(worker, kill=True)
+            if queue:
+                self._spawn()
+            yield job, _failed(job, f"the group ran past its timeout of {job.timeout:g} s and was "
+                                    "stopped")
+
+    def _died(self, worker: _Worker, on_event: Callable[[tuple], None],
+              queue: deque[tuple[GroupJob, int]]) -> Iterator[tuple[GroupJob, GroupResult]]:
+        worker.process.join(timeout=10)
+        how = describe_exit(worker.process.exitcode)
+        self._retire(worker, kill=True)
+        job = worker.job
+        assert job is not None
+        if worker.result is not None:  # it had finished; the driver finds what is missing
+            yield worker.finish()
+            return
+        deaths = worker.deaths + 1
+        if deaths <= job.max_retries:
+            queue.appendleft((job, deaths))
+            on_event(("log", job.id, f"the worker process {how}; retrying from the last "
+                                     f"checkpoint ({deaths} of {job.max_retries})"))
+        else:
+            yield job, _failed(job, f"the worker process {how} ({deaths} time(s), "
+                                    f"{job.max_retries} retries allowed)")
+        if queue:
+            self._spawn()
 
     def stop(self) -> None:
-        if self.pool is None:
-            return
-        processes = list(getattr(self.pool, "_processes", {}).values())
-        self.pool.shutdown(wait=False, cancel_futures=True)
-        for p in processes:
-            if p.is_alive():
-                p.terminate()
-        for p in processes:
-            p.join(timeout=5)
-        self.pool = None
+        for worker in self.workers:
+            if worker.process.is_alive():
+                worker.process.terminate()
+        for worker in self.workers + self.leaving:
+            worker.process.join(timeout=5)
+            if worker.process.is_alive():
+                worker.process.kill()
+                worker.process.join(timeout=5)
+            worker.conn.close()
+        self.workers, self.leaving = [], []
+
+
+def _failed(job: GroupJob, reason: str) -> GroupResult:
+    return GroupResult(False, reason, [{} for _ in job.trials])

@@ -65,6 +65,10 @@ class Progress:
             view.rate = info["env_steps_per_s"]
         self._refresh(gid)
 
+    def note(self, gid: str, text: str) -> None:
+        view = self.groups.get(gid)
+        self._line(f"{view.label if view else gid}: {text}", force=True)
+
     def group_finished(self, gid: str, n_trials: int, ok: bool) -> None:
         self.groups.pop(gid, None)
         if ok:

@@ -9,7 +9,10 @@ interrupted group resumes from its last one and ends exactly as an uninterrupted
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
+import math
 import os
 import time
 import traceback
@@ -22,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from qarl_bench.api import AgentContext, Budget, CurriculumContext
-from qarl_bench.registry import default_registry
+from qarl_bench.errors import StorageError, is_storage_error
+from qarl_bench.registry import Registry, default_registry
 from qarl_bench.run.rollout import run_episodes
 from qarl_bench.suite.plan import Trial, digest
 
@@ -36,6 +40,15 @@ class GroupJob:
     threads: int = 1
     skip_training: bool = False  # training finished earlier: evaluate from the final checkpoint
     done_points: dict[str, set[tuple[str, int]]] = field(default_factory=dict)
+    timeout: float | None = None  # seconds one attempt may run (executors stop it after that)
+    max_retries: int = 2  # a worker that dies is replaced and the group retried this many times
+    # The driver's registry, for a group run in its process; a job sent to another process travels
+    # without it and that process builds its own from the same plugin sources.
+    registry: Registry | None = field(default=None, repr=False, compare=False)
+    stop_after: int | None = None  # train only this many iterations, store nothing (verify)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "registry": None}
 
     @property
     def id(self) -> str:
@@ -55,6 +68,10 @@ class GroupResult:
     ok: bool
     error: str | None
     counters: list[dict[str, Any]]
+    events: int = 0  # events this attempt emitted before its result (an executor delivers them all)
+    fatal: bool = False  # the run folder cannot be written: the driver stops the run (error says why)
+    # per trial, the rows it must have in the store: {"iterations": n, "evaluations": [[kind, point]]}
+    rows: list[dict[str, Any]] = field(default_factory=list)
 
 
 def _evaluation_module():
@@ -65,9 +82,9 @@ def _evaluation_module():
     return evaluation
 
 
-def build_agent(trials: list[Trial], threads: int = 1):
+def build_agent(trials: list[Trial], threads: int = 1, registry: Registry | None = None):
     """The Agent of a group, its environment factory and the environment's spec."""
-    registry = default_registry()
+    registry = registry or default_registry()
     first = trials[0]
     decl = first.environment
     env_component = registry.get("environment", decl.component)
@@ -97,20 +114,46 @@ def build_agent(trials: list[Trial], threads: int = 1):
     return algorithm.build(params, ctx), make_env, spec
 
 
+class CheckpointError(RuntimeError):
+    pass
+
+
 def _save(path: Path, state: dict[str, Any]) -> None:
+    """Write a checkpoint atomically: a temporary file, renamed over the last one when complete."""
     import torch
 
     tmp = path.with_suffix(".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            torch.save(state, f)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if is_storage_error(exc):
+            raise StorageError.writing(path.parent, exc) from exc
+        raise
 
 
 def _load(path: Path) -> dict[str, Any] | None:
+    """A checkpoint's tensors, numbers and RNG states; a file holding anything else (code to run) is
+    refused before any of it is run."""
+    import pickle
+
     import torch
 
+    path.with_suffix(".tmp").unlink(missing_ok=True)  # a write a kill interrupted
     if not path.exists():
         return None
-    return torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as exc:
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        detail = next((ln for ln in lines if "GLOBAL" in ln or "Unsupported" in ln),
+                      lines[0] if lines else type(exc).__name__)
+        raise CheckpointError(
+            f"{path} is not a checkpoint that can be trusted ({detail}); nothing in it was run. "
+            "Delete the file to train this group again from its start, or restore a trusted copy"
+        ) from None
 
 
 def _curve_seeds(evaluation, cfg, iteration: int, k: int, n: int) -> np.ndarray:
@@ -121,29 +164,110 @@ def _curve_seeds(evaluation, cfg, iteration: int, k: int, n: int) -> np.ndarray:
     return np.tile(np.asarray(seeds, dtype=np.int64), (k, 1))
 
 
+def state_digest(state: Any) -> str:
+    """A hash of an agent's state: its parameters, optimiser moments and RNG states, bit for bit.
+    Replay buffers are left out (large, and determined by the trajectory the curves already hash)."""
+    h = hashlib.sha256()
+
+    def walk(x: Any, key: str = "") -> None:
+        if "buffer" in key:
+            return
+        if isinstance(x, dict):
+            for k in sorted(x, key=str):
+                h.update(f"<{k}>".encode())
+                walk(x[k], str(k))
+        elif isinstance(x, (list, tuple)):
+            h.update(f"[{len(x)}]".encode())
+            for item in x:
+                walk(item, key)
+        elif hasattr(x, "detach"):  # a tensor
+            t = x.detach().cpu().contiguous()
+            h.update(f"{t.dtype}{tuple(t.shape)}".encode())
+            h.update(t.reshape(-1).view(torch_uint8()).numpy().tobytes())
+        elif isinstance(x, np.ndarray):
+            h.update(f"{x.dtype}{x.shape}".encode() + np.ascontiguousarray(x).tobytes())
+        else:
+            h.update(repr(x).encode())
+
+    walk(state)
+    return h.hexdigest()[:16]
+
+
+def torch_uint8():
+    import torch
+
+    return torch.uint8
+
+
+def iteration_digest(metrics: dict[str, float], counters: dict[str, Any], parameters: str | None) -> str:
+    """What ``verify`` compares: one seed's iteration (its curve numbers and counters, and at a
+    checkpoint the group's state) as 16 hex digits."""
+    text = json.dumps([metrics, counters, parameters], sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class NonFiniteLoss(RuntimeError):
+    pass
+
+
+def _check_losses(metrics: dict[str, float], trial: Trial, iteration: int) -> None:
+    """A loss that is nan or infinite has broken training: stop the group instead of storing it."""
+    bad = {k: v for k, v in metrics.items() if "loss" in k.split("/") and not math.isfinite(v)}
+    if bad:
+        what = ", ".join(f"{k}={v}" for k, v in sorted(bad.items()))
+        raise NonFiniteLoss(f"non-finite loss at iteration {iteration} of seed {trial.seed}: {what}")
+
+
+def _plain(values: dict[str, Any]) -> dict[str, Any]:
+    """numpy scalars as Python numbers: what a checkpoint holds must load with ``weights_only``."""
+    return {k: v.item() if isinstance(v, np.generic) else v for k, v in values.items()}
+
+
+class _LogFile(logging.FileHandler):
+    def handleError(self, record: logging.LogRecord) -> None:
+        pass  # a log line that cannot be written (disk full) is no reason to print a traceback
+
+
 def run_group(job: GroupJob, emit: Emit) -> GroupResult:
     """Train (or resume) and evaluate one group. Exceptions become a failed result, never a crash."""
-    job.folder.mkdir(parents=True, exist_ok=True)
     log = logging.getLogger(f"qarl_bench.group.{job.id}")
-    handler = logging.FileHandler(job.folder / "log.txt")
-    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
-    log.addHandler(handler)
     log.setLevel(logging.INFO)
     log.propagate = False
     logging.getLogger("absl").setLevel(logging.ERROR)
-    emit(("progress", job.id, {"phase": "starting"}))
+    handler: logging.Handler | None = None
+    sent = 0
+
+    def counted(event: tuple) -> None:
+        nonlocal sent
+        emit(event)
+        sent += 1
+
+    counted(("progress", job.id, {"phase": "starting"}))
     try:
+        job.folder.mkdir(parents=True, exist_ok=True)
+        handler = _LogFile(job.folder / "log.txt")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        log.addHandler(handler)
         import torch
 
         torch.set_num_threads(max(1, job.threads))
-        return _train_and_evaluate(job, emit, log)
-    except Exception:
-        text = traceback.format_exc()
-        log.error("group failed:\n%s", text)
-        return GroupResult(False, text, [{} for _ in job.trials])
+        result = _train_and_evaluate(job, counted, log)
+    except StorageError as exc:
+        result = GroupResult(False, str(exc), [{} for _ in job.trials], fatal=True)
+    except Exception as exc:
+        if is_storage_error(exc):
+            result = GroupResult(False, str(StorageError.writing(job.folder, exc)),
+                                 [{} for _ in job.trials], fatal=True)
+        else:
+            text = traceback.format_exc()
+            log.error("group failed:\n%s", text)
+            result = GroupResult(False, text, [{} for _ in job.trials])
     finally:
-        log.removeHandler(handler)
-        handler.close()
+        if handler is not None:
+            log.removeHandler(handler)
+            handler.close()
+    result.events = sent
+    return result
 
 
 def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> GroupResult:
@@ -152,11 +276,12 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     k = len(trials)
     evaluation = _evaluation_module()
     cfg = evaluation.EvaluationConfig.model_validate(first.evaluation) if evaluation else None
-    agent, make_env, spec = build_agent(trials, job.threads)
+    agent, make_env, spec = build_agent(trials, job.threads, job.registry)
     checkpoint = job.folder / "checkpoint.pt"
     iterations = first.budget["iterations"]
     every = first.budget["checkpoint_every"]
     start, wall_offset = 0, 0.0
+    curve: list[tuple] = []  # every curve event so far; checkpoints keep it, a resume sends it again
     state = _load(checkpoint)
     if state is not None:
         agent.load_state_dict(state["agent"])
@@ -164,6 +289,11 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         log.info("resumed from checkpoint after iteration %d", state["iteration"])
         for t in trials:
             emit(("truncate", t.id, state["iteration"]))
+        # The driver may have died before it stored what was sent before the checkpoint: send it again
+        # (checkpoints of older versions lack it, and their rows are as the driver stored them).
+        curve = [tuple(event) for event in state.get("curves", [])]
+        for event in curve:
+            emit(event)
     elif job.skip_training:
         raise RuntimeError("training is marked finished but its checkpoint is missing")
     t0 = time.perf_counter()
@@ -171,7 +301,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     curve_episodes = cfg.curve_episodes if cfg is not None else 2
     deterministic = cfg.deterministic if cfg is not None else True
     last_steps, last_time = None, time.perf_counter()
-    for it in range(start, iterations):
+    for it in range(start, min(iterations, job.stop_after or iterations)):
         records = agent.train_iteration(it)
         seeds = _curve_seeds(evaluation, cfg, it, k, curve_episodes)
         protagonist = agent.protagonist()
@@ -181,13 +311,21 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
                    if adversary is not None else None)
         wall = wall_offset + time.perf_counter() - t0
         counters = agent.counters()
+        checkpointed = (it + 1) % every == 0 or it == iterations - 1
+        state = agent.state_dict() if checkpointed else None
+        parameters = state_digest(state) if state is not None else None
         for i, t in enumerate(trials):
-            metrics = {"return/nominal": float(nominal[i]), **records[i]}
+            metrics = {"return/nominal": float(nominal[i]), **_plain(records[i])}
             if against is not None:
                 metrics["return/adversary"] = float(against[i])
-            emit(("curve", t.id, it, {**counters[i], "wall_s": wall}, metrics))
-        if (it + 1) % every == 0 or it == iterations - 1:
-            _save(checkpoint, {"agent": agent.state_dict(), "iteration": it, "wall_s": wall})
+            _check_losses(metrics, t, it)
+            plain = _plain(counters[i])
+            for event in (("curve", t.id, it, {**plain, "wall_s": wall}, metrics),
+                          ("digest", t.id, it, iteration_digest(metrics, plain, parameters))):
+                curve.append(event)
+                emit(event)
+        if state is not None and job.stop_after is None:
+            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "curves": curve})
         now = time.perf_counter()
         steps = sum(c["env_steps"] for c in counters)
         rate = (steps - last_steps) / (now - last_time) if last_steps is not None else None
@@ -199,15 +337,19 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     for env in curve_envs:
         env.close()
     train_wall = wall_offset + time.perf_counter() - t0
-    if evaluation is not None and cfg is not None:
+    evaluated: list[set[tuple[str, int]]] = [set() for _ in trials]
+    if evaluation is not None and cfg is not None and job.stop_after is None:
         emit(("progress", job.id, {"phase": "evaluate"}))
         skip = frozenset.intersection(*[frozenset(job.done_points.get(t.id, set())) for t in trials])
         trainer = _best_response_trainer(trials, cfg)
         for index, row in evaluation.evaluate(agent, make_env, first.environment, cfg, k, skip=skip,
                                               train_best_response=trainer):
             emit(("eval", trials[index].id, row))
+            evaluated[index].add((row.kind, row.point))
+        evaluated = [points | skip for points in evaluated]
     counters = agent.counters()
-    return GroupResult(True, None, [{**c, "wall_s": train_wall} for c in counters])
+    rows = [{"iterations": iterations, "evaluations": sorted(points)} for points in evaluated]
+    return GroupResult(True, None, [{**c, "wall_s": train_wall} for c in counters], rows=rows)
 
 
 def _best_response_trainer(trials: list[Trial], cfg):

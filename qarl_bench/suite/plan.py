@@ -43,6 +43,7 @@ class Trial:
     seed_batch: int | str
     evaluation: dict[str, Any]
     report: dict[str, Any] = field(default_factory=dict)
+    timeout: float | None = field(default=None, compare=False)  # seconds per group attempt; not in the id
     estimate: dict[str, int] = field(default_factory=dict, compare=False)
 
     def training_config(self, with_seed: bool = True) -> dict[str, Any]:

@@ -551,7 +551,7 @@ def task_curriculum(scope: Scope, env: EnvironmentDecl, algo: AlgorithmVariant,
 def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[EnvironmentDecl, AlgorithmVariant]],
            evaluation: EvaluationConfig, report: dict[str, Any]) -> list[Trial]:
     seeds = suite.seed_list()
-    budget = suite.budget.model_dump()
+    budget = suite.budget.model_dump(exclude={"timeout"})  # how long it may take is no part of the id
     cfg = evaluation.model_dump(mode="json")
     if len(pairs) * len(seeds) > MAX_TRIALS:
         scope.fail(("seeds",), f"the suite has {len(pairs)} configurations x {len(seeds)} seeds, more "
@@ -577,7 +577,7 @@ def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[Environme
                 curriculum_label=algo.curriculum.label,
                 curriculum_params=cparams, seed=seed, budget=budget,
                 precision=suite.precision, device=suite.device, seed_batch=suite.seed_batch,
-                evaluation=cfg, report=report, estimate=cost,
+                evaluation=cfg, report=report, timeout=suite.budget.timeout, estimate=cost,
             ))
     return trials
 

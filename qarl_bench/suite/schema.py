@@ -72,6 +72,12 @@ class BudgetConfig(Params):
         5, le=MAX_ITERATIONS,
         description="iterations between checkpoints (an interrupted trial resumes from the last)",
     )
+    timeout: float | None = Field(
+        None, gt=0, allow_inf_nan=False,
+        description="seconds a trial group may run (per attempt); past it the group is stopped and "
+                    "stored failed with the reason, the rest goes on (default: no limit; not part of "
+                    "the trial id)",
+    )
 
 
 class CurriculumEntry(Params):
