@@ -2,7 +2,8 @@
 
 A worker never writes the store. It sends events to the driver through ``emit``:
 ``("curve", trial_id, iteration, counters, metrics)``, ``("truncate", trial_id, iteration)``,
-``("eval", trial_id, row)``, ``("progress", group_id, info)`` and ``("log", group_id, line)``.
+``("digest", trial_id, iteration, hex)``, ``("eval", trial_id, row)``, ``("progress", group_id, info)``
+and ``("log", group_id, line)``.
 Checkpoints are written atomically (temporary file, then rename) at iteration boundaries, so an
 interrupted group resumes from its last one and ends exactly as an uninterrupted one would.
 """
@@ -281,7 +282,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     iterations = first.budget["iterations"]
     every = first.budget["checkpoint_every"]
     start, wall_offset = 0, 0.0
-    curve: list[tuple] = []  # every curve event so far; checkpoints keep it, a resume sends it again
+    sent: list[tuple] = []  # every curve and digest event so far: checkpoints keep them, a resume resends
     state = _load(checkpoint)
     if state is not None:
         agent.load_state_dict(state["agent"])
@@ -291,8 +292,8 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
             emit(("truncate", t.id, state["iteration"]))
         # The driver may have died before it stored what was sent before the checkpoint: send it again
         # (checkpoints of older versions lack it, and their rows are as the driver stored them).
-        curve = [tuple(event) for event in state.get("curves", [])]
-        for event in curve:
+        sent = [tuple(event) for event in state.get("rows", [])]
+        for event in sent:
             emit(event)
     elif job.skip_training:
         raise RuntimeError("training is marked finished but its checkpoint is missing")
@@ -322,10 +323,10 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
             plain = _plain(counters[i])
             for event in (("curve", t.id, it, {**plain, "wall_s": wall}, metrics),
                           ("digest", t.id, it, iteration_digest(metrics, plain, parameters))):
-                curve.append(event)
+                sent.append(event)
                 emit(event)
         if state is not None and job.stop_after is None:
-            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "curves": curve})
+            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "rows": sent})
         now = time.perf_counter()
         steps = sum(c["env_steps"] for c in counters)
         rate = (steps - last_steps) / (now - last_time) if last_steps is not None else None

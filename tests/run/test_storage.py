@@ -75,7 +75,7 @@ def test_checkpoints_load_without_unpickling_code(tmp_path):
     assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
     checkpoint = next((run / "groups").iterdir()) / "checkpoint.pt"
     state = torch.load(checkpoint, weights_only=True)
-    assert state["iteration"] == 0 and len(state["curves"]) == 1
+    assert state["iteration"] == 0 and [event[0] for event in state["rows"]] == ["curve", "digest"]
 
 
 @pytest.mark.parametrize("content", [b"garbage" * 100, b""])
