@@ -10,8 +10,9 @@ sends a group down it, the worker sends the group's events and then its result b
 so a result can never overtake an event. A group that raises is caught inside its worker and reported
 failed. A worker that dies (killed, out of memory, a crash in native code) is replaced and its group
 retried from its last checkpoint, up to ``GroupJob.max_retries`` times; then only that group fails,
-with the reason. A group running longer than ``GroupJob.timeout`` seconds is stopped and fails. A
-worker exits by itself within a second when the driver dies.
+with the reason. A group running longer than ``GroupJob.timeout`` seconds (counted from its first
+event, so a worker's start-up is not charged to it) is stopped and fails. A worker exits by itself
+within a second when the driver dies.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 
+from qarl_bench.registry import default_registry
 from qarl_bench.run.worker import GroupJob, GroupResult, run_group
 
 PARENT_POLL_S = 0.2
@@ -52,6 +54,8 @@ def _worker_main(conn: Connection, driver: int) -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
     _watch_parent(driver)
+    with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
+        default_registry()
     while True:
         try:
             job = conn.recv()
@@ -115,13 +119,13 @@ class _Worker:
     conn: Connection
     job: GroupJob | None = None
     deaths: int = 0  # deaths of earlier workers on this job
-    started: float = 0.0
+    started: float | None = None  # when the group's first event came (its timeout counts from there)
     received: int = 0  # events of this attempt so far
     result: GroupResult | None = None  # a result waiting for events it announced
     result_at: float = 0.0
 
     def assign(self, job: GroupJob, deaths: int) -> None:
-        self.job, self.deaths, self.started = job, deaths, time.monotonic()
+        self.job, self.deaths, self.started = job, deaths, None
         self.received, self.result = 0, None
         self.conn.send(job)
 
@@ -206,7 +210,7 @@ class LocalExecutor:
     @staticmethod
     def _next_deadline(busy: list[_Worker]) -> float:
         now = time.monotonic()
-        left = [w.started + w.job.timeout - now for w in busy if w.job.timeout]
+        left = [w.started + w.job.timeout - now for w in busy if w.job.timeout and w.started is not None]
         return max(0.0, min([1.0, *left]))
 
     def _collect(self, worker: _Worker, on_event: Callable[[tuple], None],
@@ -217,6 +221,8 @@ class LocalExecutor:
             while worker.conn.poll():
                 kind, payload = worker.conn.recv()
                 if kind == "event":
+                    if worker.started is None:
+                        worker.started = time.monotonic()
                     worker.received += 1
                     on_event(payload)
                 else:
@@ -231,7 +237,7 @@ class LocalExecutor:
         if worker.result is not None:
             if now - worker.result_at > LATE_EVENTS_S:  # the driver finds what is missing
                 yield worker.finish()
-        elif job.timeout and now - worker.started > job.timeout:
+        elif job.timeout and worker.started is not None and now - worker.started > job.timeout:
             self._retire(worker, kill=True)
             if queue:
                 self._spawn()
