@@ -11,8 +11,7 @@ import json
 import os
 import sqlite3
 import time
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -149,11 +148,6 @@ class Store:
     def close(self) -> None:
         self.db.close()
 
-    @contextmanager
-    def transaction(self) -> Iterator[sqlite3.Connection]:
-        with self.db:
-            yield self.db
-
     # --- meta --------------------------------------------------------------------------------------
     def set_meta(self, key: str, value: Any) -> None:
         with self.db:
@@ -174,6 +168,12 @@ class Store:
                     (t.id, t.suite, t.profile, t.env_id, t.algorithm_label, t.curriculum_label,
                      t.seed, json.dumps(t.to_json(), sort_keys=True)),
                 )
+
+    def update_config(self, trial: Any) -> None:
+        """Store a trial's configuration again (its evaluation settings changed; its id did not)."""
+        with self.db:
+            self.db.execute("UPDATE trials SET config=? WHERE id=?",
+                            (json.dumps(trial.to_json(), sort_keys=True), trial.id))
 
     def status(self, trial_id: str) -> str | None:
         row = self.db.execute("SELECT status FROM trials WHERE id = ?", (trial_id,)).fetchone()

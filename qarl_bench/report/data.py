@@ -17,6 +17,7 @@ import numpy as np
 
 from qarl_bench.errors import UserError
 from qarl_bench.run.evaluation import KINDS
+from qarl_bench.store import Store
 
 
 @dataclass(frozen=True)
@@ -197,17 +198,14 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
     for run_dir in run_dirs:
         path = _store_path(run_dir)
         name = _run_name(path)
+        store = Store(path, readonly=True)
         try:
-            db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-            db.row_factory = sqlite3.Row
-            meta = {r["key"]: _meta_value(r["value"]) for r in db.execute("SELECT * FROM meta")}
-            t_rows = db.execute("SELECT * FROM trials").fetchall()
-            e_rows = db.execute("SELECT * FROM evaluations").fetchall()
-            c_rows = db.execute(
-                "SELECT trial_id, iteration, env_steps, metric, value FROM curves").fetchall()
-            db.close()
+            meta = {r["key"]: _meta_value(r["value"]) for r in store.rows("meta")}
+            t_rows, e_rows, c_rows = store.rows("trials"), store.rows("evaluations"), store.rows("curves")
         except sqlite3.DatabaseError as exc:
             raise UserError(f"{path}: not a readable run store ({exc})") from exc
+        finally:
+            store.close()
         runs.append((name, meta))
         current = meta.get("plan_trials")
         if isinstance(current, list):  # trials of an earlier version of the suite stay stored, unreported

@@ -159,9 +159,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
             continue
         if stale_eval:
             store.clear_evaluations(t.id)
-            with store.transaction() as db:
-                db.execute("UPDATE trials SET config=? WHERE id=?",
-                           (json.dumps(t.to_json(), sort_keys=True), t.id))
+            store.update_config(t)
             if row["status"] == "done":
                 skip_training.add(t.id)
         todo.append(t)

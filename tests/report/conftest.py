@@ -1,25 +1,15 @@
-"""A small run store written by hand with the store's schema: two environments, three algorithms,
-three seeds, every evaluation kind, one failed and one pending trial."""
+"""A small run store written by hand through the Store: two environments, three algorithms, three
+seeds, every evaluation kind, one failed and one pending trial."""
 
 from __future__ import annotations
 
-import json
-import sqlite3
+from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-SCHEMA = """
-CREATE TABLE trials (id TEXT PRIMARY KEY, suite TEXT, profile TEXT, environment TEXT, algorithm TEXT,
-  curriculum TEXT, seed INTEGER, config TEXT, status TEXT, error TEXT, started REAL, finished REAL,
-  env_steps INTEGER, updates INTEGER, wall_s REAL);
-CREATE TABLE curves (trial_id TEXT, iteration INTEGER, env_steps INTEGER, updates INTEGER, wall_s REAL,
-  metric TEXT, value REAL, PRIMARY KEY (trial_id, iteration, metric));
-CREATE TABLE evaluations (trial_id TEXT, kind TEXT, point INTEGER, parameter_1 TEXT, value_1 REAL,
-  parameter_2 TEXT, value_2 REAL, returns TEXT, return_mean REAL, return_std REAL, episodes INTEGER,
-  PRIMARY KEY (trial_id, kind, point));
-CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT);
-"""
+from qarl_bench.store import Store
 
 ENVS = {"cartpole-swingup": {"pole_mass": [0.05, 0.1, 0.15], "cart_mass": [0.5, 1.5]},
         "walker-walk": {"torso_mass": [5.0, 10.0, 15.0], "friction": [0.1, 0.7]}}
@@ -42,38 +32,54 @@ def point_returns(env, alg, seed, shift: float) -> list[float]:
     return [r - shift for r in nominal_returns(env, alg, seed)]
 
 
+@dataclass(frozen=True)
+class Planned:
+    """What the store keeps of a planned trial."""
+
+    id: str
+    suite: str
+    profile: str
+    env_id: str
+    algorithm_label: str
+    curriculum_label: str
+    seed: int
+
+    def to_json(self) -> dict:
+        return {}
+
+
+COUNTERS = {"env_steps": 4000, "updates": 1300, "wall_s": 12.5}
+
+
 def write_store(path, suite="mujoco", profile="quick", report=None, envs=ENVS):
-    db = sqlite3.connect(path)
-    db.executescript(SCHEMA)
+    store = Store(path)
     if report is not None:
-        db.execute("INSERT INTO meta VALUES ('report', ?)", (json.dumps(report),))
-    db.execute("INSERT INTO meta VALUES ('suite', ?)", (json.dumps(suite),))
-    db.execute("INSERT INTO meta VALUES ('profile', ?)", (json.dumps(profile),))
+        store.set_meta("report", report)
+    store.set_meta("suite", suite)
+    store.set_meta("profile", profile)
 
     def evaluation(tid, kind, point, p1, v1, p2, v2, returns):
-        db.execute("INSERT INTO evaluations VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-                   (tid, kind, point, p1, v1, p2, v2, json.dumps(returns),
-                    float(np.mean(returns)), float(np.std(returns)), len(returns)))
+        store.add_evaluation(tid, SimpleNamespace(
+            kind=kind, point=point, parameter_1=p1, value_1=v1, parameter_2=p2, value_2=v2,
+            returns=returns, return_mean=float(np.mean(returns)), return_std=float(np.std(returns)),
+            episodes=len(returns)))
 
     for env, params in envs.items():
         for alg in ALGORITHMS:
             for seed in SEEDS:
                 tid = trial_id(env, alg, seed)
-                status, error = "done", None
-                if (env, alg, seed) == FAILED:
-                    status, error = "failed", "Traceback...\nRuntimeError: simulation diverged"
-                if (env, alg, seed) == PENDING:
-                    status = "pending"
                 curriculum = "self-paced-gamma" if alg == "qarl" else ""
-                db.execute("INSERT INTO trials VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
-                           (tid, suite, profile, env, alg, curriculum, seed, "{}", status, error,
-                            1.0, 2.0, 4000, 1300, 12.5))
-                if status == "pending":
+                store.add_trials([Planned(tid, suite, profile, env, alg, curriculum, seed)])
+                if (env, alg, seed) == PENDING:
                     continue
+                failed = (env, alg, seed) == FAILED
+                store.finish(tid, not failed,
+                             "Traceback...\nRuntimeError: simulation diverged" if failed else None,
+                             COUNTERS)
                 # the failed trial got as far as its nominal point: real rows, not to be counted
                 evaluation(tid, "nominal", 0, None, None, None, None,
                            nominal_returns(env, alg, seed))
-                if status == "failed":
+                if failed:
                     continue
                 if alg != "sac":
                     evaluation(tid, "adversary", 0, None, None, None, None,
@@ -102,12 +108,9 @@ def write_store(path, suite="mujoco", profile="quick", report=None, envs=ENVS):
                         curve["curriculum/accepted"] = float((it >= 1) + (it >= 3))
                         curve["curriculum/rejected"] = float(it >= 2)
                         curve["curriculum/below_xi"] = 0.0
-                    for metric, value in curve.items():
-                        db.execute("INSERT INTO curves VALUES (?,?,?,?,?,?,?)",
-                                   (tid, it, 1000 * (it + 1), 300 * (it + 1), 3.0 * it, metric,
-                                    value))
-    db.commit()
-    db.close()
+                    store.add_curve(tid, it, {"env_steps": 1000 * (it + 1), "updates": 300 * (it + 1),
+                                              "wall_s": 3.0 * it}, curve)
+    store.close()
 
 
 @pytest.fixture
