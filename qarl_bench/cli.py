@@ -121,15 +121,24 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _registry():
+    """The components of this process, built once and handed down each command's path."""
+    from qarl_bench.registry import default_registry
+
+    return default_registry()
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     """Without --profile, every profile of every suite: the default's line first, then the others'."""
     from qarl_bench.suite.resolve import resolve_file, validate_file
 
-    problems = []
+    registry, problems = _registry(), []
     for suite in args.suites:
         try:
-            plans = (validate_file(suite, overrides=args.overrides) if args.profile is None
-                     else [resolve_file(suite, args.profile, overrides=args.overrides)])
+            if args.profile is None:
+                plans = validate_file(suite, registry=registry, overrides=args.overrides)
+            else:
+                plans = [resolve_file(suite, args.profile, registry=registry, overrides=args.overrides)]
         except SuiteError as exc:
             problems.extend(exc.problems)
             continue
@@ -164,7 +173,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(args.suite, args.profile, overrides=args.overrides)
+    plan = resolve_file(args.suite, args.profile, registry=_registry(), overrides=args.overrides)
     _warn(plan)
     table = Table(title=f"{plan.suite} / {plan.profile}")
     for col in ("trial", "environment", "algorithm", "curriculum", "seed", "env steps", "updates"):
@@ -186,13 +195,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     from qarl_bench.run.driver import run_plan
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(args.suite, args.profile, overrides=args.overrides)
+    registry = _registry()  # one registry for the whole run path, resolve to store
+    plan = resolve_file(args.suite, args.profile, registry=registry, overrides=args.overrides)
     _warn(plan)
     out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
                        live=False if args.plain else None, live_reporters=tuple(args.live),
-                       timeout=args.timeout, max_retries=args.max_retries)
+                       timeout=args.timeout, max_retries=args.max_retries, registry=registry)
     state = "interrupted" if summary.interrupted else "finished"
     print(f"{out}: {state}; {summary.executed} trial(s) executed, {summary.done} done, "
           f"{summary.failed} failed, {summary.skipped} already complete")
@@ -210,7 +220,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         if not (run / "results.sqlite").exists():
             raise UserError(f"{run}: not a run folder (no results.sqlite)")
     out = Path(args.out) if args.out else Path("reports") / runs[0].name
-    written = write_report(runs, out)
+    written = write_report(runs, out, registry=_registry())
     for run in runs:  # what produced the numbers travels with them
         manifest = run / "manifest.json"
         if manifest.exists():
@@ -225,12 +235,10 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     from rich.markup import escape
     from rich.table import Table
 
-    from qarl_bench.registry import default_registry
-
     table = Table(title="registered components")
     for col in ("kind", "name", "source", "description"):
         table.add_column(col)
-    for entry in default_registry().entries():
+    for entry in _registry().entries():
         table.add_row(*(escape(x) for x in (entry.kind, entry.name, entry.source, entry.description)))
     Console(width=max(140, Console().width)).print(table)
     return 0
@@ -254,7 +262,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 def cmd_verify(args: argparse.Namespace) -> int:
     from qarl_bench.run.verify import verify
 
-    verdict = verify(Path(args.run), args.trial, args.iterations)
+    verdict = verify(Path(args.run), args.trial, args.iterations, registry=_registry())
     if verdict.ok:
         print(f"match: trial {verdict.trial} reproduces its stored digests for {verdict.iterations} "
               "iteration(s)")
