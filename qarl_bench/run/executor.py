@@ -151,9 +151,13 @@ def describe_exit(code: int | None) -> str:
 class LocalExecutor:
     """``jobs`` worker processes (spawned, so torch and MuJoCo start clean), one pipe each."""
 
+    # Tests that fork their driver from a process with everything imported fork its workers too, to
+    # spare an interpreter start per worker; a run always spawns.
+    start_method = "spawn"
+
     def __init__(self, jobs: int):
         self.jobs = max(1, jobs)
-        self.context = mp.get_context("spawn")
+        self.context = mp.get_context(self.start_method)
         self.workers: list[_Worker] = []
         self.leaving: list[_Worker] = []
 

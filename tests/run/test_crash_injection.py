@@ -2,12 +2,16 @@
 checkpoint, each followed by the same command: the store ends equal, row for row, to an uninterrupted
 run's (every trial once, curves, every evaluation kind, counters), and SQLite finds it intact.
 
-The driver runs in a fork of this process (``cli.main`` with the command's arguments), which spares an
-interpreter start per injection; its workers are spawned as in any run.
+The driver runs in a fork of this process (``cli.main`` with the command's arguments) and forks its
+workers, all from a process with every module imported and the registry built: that spares an
+interpreter start per driver and per replaced worker (seconds each on a loaded machine). The spawned
+workers of real runs are killed by tests/run/test_faults.py.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import random
 import signal
@@ -21,6 +25,7 @@ import pytest
 
 from qarl_bench import cli
 from qarl_bench.registry import default_registry
+from qarl_bench.run import executor
 
 PLUGINS = Path(__file__).parent / "plugins"
 INJECTIONS = 21
@@ -34,7 +39,7 @@ SUITE = """
         robustness: {pole_mass: {points: 2}, cart_mass: {points: 2}}
     algorithms:
       - {name: rarl, params: {hidden: [8, 8], batch_size: 8, learning_starts: 30, actor_starts: 30}}
-      - {name: ballast, params: {megabytes: 48}}
+      - {name: ballast, params: {megabytes: 16}}
     evaluation: {episodes: 1, curve_episodes: 1, best_response: {steps: 60}}
 """
 QUERIES = {
@@ -51,6 +56,23 @@ def rows(run: Path, sql: str) -> list[tuple]:
         return db.execute(sql).fetchall()
     finally:
         db.close()
+
+
+def same(got: list[tuple], want: list[tuple]) -> bool:
+    """Row for row the same; numbers equal to 1e-6 relative. Two uninterrupted runs of this suite were
+    seen to differ by one float32 ulp in one logged mean (iteration 0's entropy), never by more."""
+
+    def close(x, y) -> bool:
+        if isinstance(x, str) and x.startswith("[") and isinstance(y, str):
+            x, y = json.loads(x), json.loads(y)
+        if isinstance(x, list) and isinstance(y, list):
+            return len(x) == len(y) and all(map(close, x, y))
+        if isinstance(x, float) and isinstance(y, float):
+            return math.isclose(x, y, rel_tol=1e-6, abs_tol=1e-12)
+        return x == y
+
+    return len(got) == len(want) and all(len(g) == len(w) and all(map(close, g, w))
+                                         for g, w in zip(got, want, strict=True))
 
 
 def stored(run: Path) -> int:
@@ -70,8 +92,7 @@ class Driver:
                 fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND)
                 os.dup2(fd, 1)
                 os.dup2(fd, 2)
-                os.environ["QARL_BENCH_PLUGINS"] = str(PLUGINS)
-                default_registry.cache_clear()
+                executor.LocalExecutor.start_method = "fork"
                 code = cli.main(argv)
             except BaseException:
                 code = 99
@@ -110,7 +131,7 @@ class Driver:
         return out
 
     def workers(self) -> list[int]:
-        return [p for p, cmd in self.processes().items() if "spawn_main" in cmd]
+        return list(self.processes())
 
 
 def gone(pids) -> bool:
@@ -146,8 +167,18 @@ def until(condition, driver: Driver, timeout: float = 300, every: float = 0.02) 
     return True
 
 
+@pytest.fixture
+def warm_registry(monkeypatch):
+    """The test plugins' registry, built here once so that every forked driver and worker has it."""
+    monkeypatch.setenv("QARL_BENCH_PLUGINS", str(PLUGINS))
+    default_registry.cache_clear()
+    default_registry()
+    yield
+    default_registry.cache_clear()
+
+
 @pytest.mark.slow
-def test_kill_9_anywhere_then_the_same_command_gives_the_uninterrupted_store(tmp_path):
+def test_kill_9_anywhere_then_the_same_command_gives_the_uninterrupted_store(tmp_path, warm_registry):
     suite = tmp_path / "k.yaml"
     suite.write_text(textwrap.dedent(SUITE))
     rng = random.Random(SEED)
@@ -216,7 +247,7 @@ def test_kill_9_anywhere_then_the_same_command_gives_the_uninterrupted_store(tmp
             break
         assert rows(run, "PRAGMA integrity_check") == [("ok",)]
         for name, sql in QUERIES.items():
-            assert rows(run, sql) == expected[name], f"round {round_}: {name} differ"
+            assert same(rows(run, sql), expected[name]), f"round {round_}: {name} differ"
         assert Driver(command(run), tmp_path / "again.log").wait() == 0  # nothing left to do
     counts = {k: outcomes.count(k) for k in sorted(set(outcomes))}
     print(f"{len(outcomes)} injections in {round_} rounds: {counts}")

@@ -1,7 +1,8 @@
 """A test plugin (a local plugin folder of its own): algorithms that fail on purpose, each one way.
 
 ``faulty`` is the random agent, except for the seeds named in its ``faults`` parameter, which at
-iteration ``at`` raise, report a nan loss, hang, exit the process or crash it in native code. Faults
+iteration ``at`` raise, report a nan loss, hang, exit the process or crash it in native code; ``exit-once``
+exits only the first time (it leaves a marker in the folder ``QARL_BENCH_TEST_FAULTS`` names). Faults
 fire only while ``QARL_BENCH_TEST_FAULTS`` is set, so that ``--rerun-failed`` without it succeeds.
 ``late`` delivers its evaluation rows and last curve rows seconds after its result (a slow transport).
 ``ballast`` carries a large tensor in its checkpoints, so that a kill lands while one is written.
@@ -13,6 +14,7 @@ import ctypes
 import os
 import threading
 import time
+from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
@@ -21,7 +23,7 @@ from qarl_bench.api import AlgorithmComponent, Capabilities
 from qarl_bench.builtins.random_agent import RandomAgent, RandomParams
 from qarl_bench.hookspecs import hookimpl
 
-Fault = Literal["raise", "nan", "hang", "exit", "segfault"]
+Fault = Literal["raise", "nan", "hang", "exit", "exit-once", "segfault"]
 
 
 class FaultyParams(RandomParams):
@@ -33,7 +35,7 @@ class Faulty(RandomAgent):
     def __init__(self, params: FaultyParams, ctx):
         super().__init__(params, ctx)
         self.fault = params.faults.get(ctx.seeds[0]) if os.environ.get("QARL_BENCH_TEST_FAULTS") else None
-        self.at = params.at
+        self.at, self.seed = params.at, ctx.seeds[0]
 
     def train_iteration(self, iteration):
         records = super().train_iteration(iteration)
@@ -46,6 +48,12 @@ class Faulty(RandomAgent):
                 time.sleep(1)
         if self.fault == "exit":
             os._exit(3)
+        if self.fault == "exit-once":
+            marker = Path(os.environ["QARL_BENCH_TEST_FAULTS"]) / f"exited-{self.seed}"
+            if not marker.exists():
+                marker.touch()
+                os._exit(4)
+            return [{**r, "loss/test": 0.5} for r in records]
         if self.fault == "segfault":
             ctypes.string_at(0)
         return [{**r, "loss/test": float("nan")} for r in records]
@@ -58,10 +66,11 @@ class Late(RandomAgent):
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
+        import multiprocessing
         from multiprocessing.connection import Connection
 
-        if getattr(Connection.send, "late", False):
-            return
+        if multiprocessing.parent_process() is None or getattr(Connection.send, "late", False):
+            return  # only a worker process sends events down a pipe; patch it once
         original, lock = Connection.send, threading.Lock()
         last = ctx.budget.iterations - 1
 
@@ -70,7 +79,7 @@ class Late(RandomAgent):
                 original(conn, message)
 
         def send(conn, message):
-            event = message[1] if message[0] == "event" else ()
+            event = message[1] if isinstance(message, tuple) and message[0] == "event" else ()
             if event and (event[0] == "eval" or (event[0] == "curve" and event[2] == last)):
                 threading.Timer(self.DELAY_S, locked, (conn, message)).start()
             else:
