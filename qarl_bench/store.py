@@ -226,7 +226,10 @@ class Store:
 
     def digests(self, trial_id: str) -> dict[int, str]:
         """Per iteration, the hash of a trial's trajectory (and at checkpoints its state): verify's."""
-        rows = self.db.execute("SELECT iteration, digest FROM digests WHERE trial_id=?", (trial_id,))
+        try:
+            rows = self.db.execute("SELECT iteration, digest FROM digests WHERE trial_id=?", (trial_id,))
+        except sqlite3.OperationalError:  # a store of a version before digests, opened read only
+            return {}
         return {r[0]: r[1] for r in rows}
 
     def add_evaluation(self, trial_id: str, row: Any) -> None:
