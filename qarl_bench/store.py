@@ -105,16 +105,18 @@ class Store:
         self.path = Path(path)
         try:
             self._open(readonly)
-        except sqlite3.DatabaseError as exc:
+        except sqlite3.DatabaseError as exc:  # not a database, or a damaged one (a lock is no verdict)
+            if getattr(self, "db", None) is not None:
+                self.db.close()
             if exc.__class__ is sqlite3.OperationalError and "not a database" not in str(exc):
                 raise
-            raise UserError(f"{self.path} is not a qarl-bench run store ({exc}); move it away to "
-                            "start a new run in this folder") from None
+            raise UserError(f"{self.path}: not a qarl-bench run store ({exc}); move it away to "
+                            "start the run afresh") from None
         missing = self._missing_columns()
         if missing:
             self.db.close()
-            raise UserError(f"{self.path} is not a qarl-bench run store (it lacks "
-                            f"{', '.join(missing)}); move it away to start a new run in this folder")
+            raise UserError(f"{self.path}: not a qarl-bench run store (it lacks "
+                            f"{', '.join(missing)}); move it away to start the run afresh")
 
     def _missing_columns(self) -> list[str]:
         missing = []
@@ -133,15 +135,10 @@ class Store:
             if not self.path.exists():
                 _create_atomically(self.path)
             self.db = sqlite3.connect(self.path, timeout=30)
-            try:
-                self.db.execute("PRAGMA journal_mode=WAL")
-                self.db.execute("PRAGMA synchronous=NORMAL")
-                with self.db:
-                    self.db.executescript(SCHEMA)  # a store of an older version gains new tables
-            except sqlite3.DatabaseError as exc:  # not a database, or a damaged one
-                self.db.close()
-                raise UserError(f"{self.path}: not a readable run store ({exc}); move it away to "
-                                "start the run afresh") from None
+            self.db.execute("PRAGMA journal_mode=WAL")  # garbage or a damaged file fails here
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            with self.db:
+                self.db.executescript(SCHEMA)  # a store of an older version gains new tables
         self.db.row_factory = sqlite3.Row
         self.db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()  # garbage fails here
 

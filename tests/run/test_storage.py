@@ -84,7 +84,7 @@ def test_a_garbage_store_is_a_clean_error(tmp_path, content):
     run.mkdir()
     (run / "results.sqlite").write_bytes(content)
     if content:
-        with pytest.raises(UserError, match="is not a qarl-bench run store"):
+        with pytest.raises(UserError, match="not a qarl-bench run store"):
             Store(run / "results.sqlite")
         code = cli.main(["run", str(suite(tmp_path)), "--out", str(run), "--executor", "inline"])
         assert code == 2
