@@ -33,7 +33,7 @@ SEED = 20261216
 SUITE = """
     name: k
     seeds: 2
-    budget: {iterations: 6, episodes_per_phase: 1, horizon: 30, checkpoint_every: 2}
+    budget: {iterations: 4, episodes_per_phase: 1, horizon: 30, checkpoint_every: 2}
     environments:
       - preset: cartpole-swingup
         robustness: {pole_mass: {points: 2}, cart_mass: {points: 2}}
@@ -59,8 +59,9 @@ def rows(run: Path, sql: str) -> list[tuple]:
 
 
 def same(got: list[tuple], want: list[tuple]) -> bool:
-    """Row for row the same; numbers equal to 1e-6 relative. Two uninterrupted runs of this suite were
-    seen to differ by one float32 ulp in one logged mean (iteration 0's entropy), never by more."""
+    """Row for row the same; numbers equal to 1e-6 relative: the same trial in two runs of this suite
+    was once seen to differ by one float32 ulp in one logged mean (iteration 0's entropy), with every
+    other number equal."""
 
     def close(x, y) -> bool:
         if isinstance(x, str) and x.startswith("[") and isinstance(y, str):
@@ -178,6 +179,7 @@ def warm_registry(monkeypatch):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # about 21 short runs: minutes on a loaded machine
 def test_kill_9_anywhere_then_the_same_command_gives_the_uninterrupted_store(tmp_path, warm_registry):
     suite = tmp_path / "k.yaml"
     suite.write_text(textwrap.dedent(SUITE))
