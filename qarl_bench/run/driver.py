@@ -166,8 +166,12 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     skipped = sum(1 for t in plan.trials if t not in todo)
     failed_before = sum(1 for t in plan.trials if stored[t.id]["status"] == "failed"
                         and t not in todo)
-    groups: list[list[Trial]] = []
-    for key_trials in _by_batch(todo, seed_batch, jobs, registry):
+    # A group with a checkpoint resumes as it was formed, whatever batch size this run would choose
+    # (another --jobs or --seed-batch): its members already done ride along as passengers, trained
+    # from the checkpoint (their numbers are the same, batch mates do not change them) but not stored.
+    groups, passengers = _checkpointed_groups(run_dir, plan, todo)
+    grouped = {t.id for members in groups for t in members}
+    for key_trials in _by_batch([t for t in todo if t.id not in grouped], seed_batch, jobs, registry):
         groups += key_trials
     threads = 1
     jobs_list = []
@@ -202,6 +206,8 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
 
     def store_event(event: tuple) -> None:
         kind = event[0]
+        if kind in ("curve", "digest", "truncate", "eval") and event[1] in passengers:
+            return
         if kind == "curve":
             _, tid, iteration, counters, metrics = event
             store.add_curve(tid, iteration, counters, metrics)
@@ -220,18 +226,20 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
 
     with progress:
         for job in jobs_list:
-            store.mark_running([t.id for t in job.trials])
+            store.mark_running([t.id for t in job.trials if t.id not in passengers])
         try:
             for job, result in executor.run(jobs_list, on_event):
                 if result.fatal:  # the run folder cannot be written: no group can go on
                     raise StorageError(result.error)
                 if result.ok and result.rows:
-                    result = _all_stored(store, job, result)
-                for t, counters in zip(job.trials, result.counters, strict=True):
+                    result = _all_stored(store, job, result, passengers)
+                own = [(t, c) for t, c in zip(job.trials, result.counters, strict=True)
+                       if t.id not in passengers]
+                for t, counters in own:
                     store.finish(t.id, result.ok, result.error, counters)
-                summary.done += len(job.trials) if result.ok else 0
-                summary.failed += 0 if result.ok else len(job.trials)
-                progress.group_finished(job.id, len(job.trials), result.ok)
+                summary.done += len(own) if result.ok else 0
+                summary.failed += 0 if result.ok else len(own)
+                progress.group_finished(job.id, len(own), result.ok)
         except KeyboardInterrupt:
             executor.stop()
             store.reset_interrupted()
@@ -242,11 +250,14 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     return summary
 
 
-def _all_stored(store: Store, job: GroupJob, result: GroupResult) -> GroupResult:
+def _all_stored(store: Store, job: GroupJob, result: GroupResult,
+                passengers: frozenset[str] = frozenset()) -> GroupResult:
     """A group is done only when every row its worker produced is in the store: an executor that
     lost events in transit turns it into a failure that a rerun repairs, never a silent gap."""
     missing = []
     for t, rows in zip(job.trials, result.rows, strict=True):
+        if t.id in passengers:
+            continue
         iterations = set(range(rows["iterations"])) - store.curve_iterations(t.id)
         points = {tuple(p) for p in rows["evaluations"]} - store.evaluated_points(t.id)
         if iterations or points:
@@ -256,6 +267,34 @@ def _all_stored(store: Store, job: GroupJob, result: GroupResult) -> GroupResult
         return result
     return GroupResult(False, "results lost on the way to the store (" + "; ".join(missing) +
                        "); run again to complete them", result.counters, result.events, result.rows)
+
+
+def _checkpointed_groups(run_dir: Path, plan: Plan, todo: list[Trial]
+                         ) -> tuple[list[list[Trial]], frozenset[str]]:
+    """The groups of earlier runs that hold a checkpoint and an unfinished member, re-formed with all
+    their members, and the ids of those members that need nothing (the passengers). A group is
+    re-formed only when every member is still in the plan: its id is the digest of its members'."""
+    def group_of(t: Trial) -> str | None:
+        try:
+            return (run_dir / "trials" / t.id / "group.txt").read_text().strip() or None
+        except OSError:
+            return None
+
+    members: dict[str, list[Trial]] = {}
+    for t in plan.trials:
+        gid = group_of(t)
+        if gid is not None:
+            members.setdefault(gid, []).append(t)
+    wanted = {t.id for t in todo}
+    groups, passengers = [], set()
+    for gid, ts in members.items():
+        if not wanted & {t.id for t in ts} or group_id(ts) != gid:
+            continue
+        if not (run_dir / "groups" / gid / "checkpoint.pt").is_file():
+            continue
+        groups.append(sorted(ts, key=lambda t: t.seed))
+        passengers |= {t.id for t in ts} - wanted
+    return groups, frozenset(passengers)
 
 
 def _by_batch(trials: list[Trial], override: int | None, jobs: int,
