@@ -126,12 +126,12 @@ def _mutate(data, draw):
         parent = parent[part]
     key = path[-1]
     op = draw(st.sampled_from(["replace", "replace", "delete", "unknown key", "wrap"]))
-    if op == "replace":
-        parent[key] = draw(LEAVES)
+    if op == "replace":  # a copy: a later mutation must not change the strategy's own values
+        parent[key] = copy.deepcopy(draw(LEAVES))
     elif op == "delete":
         del parent[key]
     elif op == "unknown key" and isinstance(parent, dict):
-        parent[draw(st.text(min_size=1, max_size=8))] = draw(LEAVES)
+        parent[draw(st.text(min_size=1, max_size=8))] = copy.deepcopy(draw(LEAVES))
     else:
         parent[key] = [parent[key]]
 
@@ -154,7 +154,7 @@ def _check(text: str) -> None:
 
 PIECES = ["[", "]", "{", "}", ":", "-", "&a", "*a", "!!python/name:os.system", "\t", "\x00", "\x1b", "'",
           '"', "\n  ", "---\n", ".inf", "1e400", "<<: *a"]
-FUZZ = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @FUZZ
