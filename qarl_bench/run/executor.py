@@ -53,6 +53,7 @@ def _worker_main(conn: Connection, driver: int) -> None:
     process was still starting would otherwise be mistaken for init, and the watch would never fire.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # stop() ends it quietly, even when forked from a CLI
     _watch_parent(driver)
     with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
         default_registry()
