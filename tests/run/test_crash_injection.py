@@ -235,6 +235,7 @@ def test_kill_9_anywhere_then_the_same_command_gives_the_uninterrupted_store(tmp
                         os.kill(writer, signal.SIGKILL)
                     killed = True
                 outcomes.append(kind)
+                print(f"injection {len(outcomes)}: {kind} in round {round_}", flush=True)
                 if killed:
                     break
             if killed:
