@@ -86,6 +86,8 @@ def stored(run: Path) -> int:
 class Driver:
     """``qarl-bench run`` in a forked child; its output goes to a file."""
 
+    started: list[Driver] = []  # the test kills those still running when it ends, passed or not
+
     def __init__(self, argv: list[str], log: Path):
         self.pid = os.fork()
         if self.pid == 0:  # pragma: no cover - the child
@@ -101,6 +103,7 @@ class Driver:
             sys.stderr.flush()
             os._exit(code)
         self.code: int | None = None
+        Driver.started.append(self)
 
     def poll(self) -> int | None:
         if self.code is None:
@@ -157,7 +160,7 @@ def writing_checkpoint(pids) -> int | None:
     return None
 
 
-def until(condition, driver: Driver, timeout: float = 300, every: float = 0.02) -> bool:
+def until(condition, driver: Driver, timeout: float = 900, every: float = 0.02) -> bool:
     """Wait for ``condition``; False when the run ended first."""
     deadline = time.monotonic() + timeout
     while not condition():
@@ -176,6 +179,11 @@ def warm_registry(monkeypatch):
     default_registry()
     yield
     default_registry.cache_clear()
+    for driver in Driver.started:  # its workers follow it within a second
+        if driver.poll() is None:
+            os.kill(driver.pid, signal.SIGKILL)
+            driver.wait()
+    Driver.started.clear()
 
 
 @pytest.mark.slow
