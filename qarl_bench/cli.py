@@ -40,6 +40,10 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("suite", metavar="SUITE")
     pl.add_argument("--profile", default=None)
     _add_set(pl)
+    pl.add_argument("--jobs", type=_positive, default=None,
+                    help="worker processes the wall time is estimated for (default: cores)")
+    pl.add_argument("--seed-batch", type=_positive, default=None,
+                    help="seeds trained together per process, as for run (default: the suite's)")
     r = sub.add_parser("run", help="run (or resume) a suite")
     r.add_argument("suite", metavar="SUITE")
     r.add_argument("--profile", default=None)
@@ -173,7 +177,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(args.suite, args.profile, registry=_registry(), overrides=args.overrides)
+    registry = _registry()
+    plan = resolve_file(args.suite, args.profile, registry=registry, overrides=args.overrides)
     _warn(plan)
     table = Table(title=f"{plan.suite} / {plan.profile}")
     for col in ("trial", "environment", "algorithm", "curriculum", "seed", "env steps", "updates"):
@@ -188,7 +193,33 @@ def cmd_plan(args: argparse.Namespace) -> int:
     print(f"{len(plan.trials)} trials in {groups} configurations; estimated "
           f"{_count(totals['env_steps'])} training env steps, {_count(totals['updates'])} "
           f"gradient updates and {_count(totals['eval_env_steps'])} evaluation env steps")
+    _print_cost(plan, args.jobs, args.seed_batch, registry)
     return 0
+
+
+def _calibration(plan):
+    """This host's calibration (measured once, a few seconds, then cached); None with a line why."""
+    from qarl_bench.run import cost
+
+    try:
+        return cost.calibration(plan.trials, log=lambda line: print(line, file=sys.stderr))
+    except UserError as exc:
+        print(f"qarl-bench: {exc}; no cost estimate", file=sys.stderr)
+        return None
+
+
+def _print_cost(plan, jobs: int | None, seed_batch: int | None, registry) -> None:
+    from qarl_bench.run import cost
+    from qarl_bench.run.driver import default_jobs
+
+    cal = _calibration(plan)
+    if cal is None:
+        return
+    jobs = jobs or default_jobs()
+    c = cost.estimate(plan, jobs, cal, seed_batch, registry)
+    print(f"estimated cost on this host: {cost.hours(c.cpu_s)} CPU-hours; wall time "
+          f"{cost.duration(c.wall_s)} with --jobs {jobs} (fp32, each seed as if alone in its process: "
+          "an upper bound where seeds train together)")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -202,7 +233,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
                        live=False if args.plain else None, live_reporters=tuple(args.live),
-                       timeout=args.timeout, max_retries=args.max_retries, registry=registry)
+                       timeout=args.timeout, max_retries=args.max_retries, registry=registry,
+                       calibration=_calibration(plan))
     state = "interrupted" if summary.interrupted else "finished"
     print(f"{out}: {state}; {summary.executed} trial(s) executed, {summary.done} done, "
           f"{summary.failed} failed, {summary.skipped} already complete")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, default_registry
+from qarl_bench.run.cost import group_parts
 from qarl_bench.run.manifest import write_manifest
 from qarl_bench.run.progress import Progress
 from qarl_bench.run.worker import GroupJob, GroupResult, group_id
@@ -83,12 +84,13 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
              rerun_failed: bool = False, seed_batch: int | None = None,
              live: bool | None = None, live_reporters: tuple[str, ...] = (),
              timeout: float | None = None, max_retries: int = MAX_RETRIES,
-             registry: Registry | None = None) -> RunSummary:
+             registry: Registry | None = None, calibration=None) -> RunSummary:
     """Run (or resume) a plan into ``run_dir``.
 
     ``timeout`` (seconds per group attempt) overrides the suite's ``budget.timeout``; a worker that dies
     is replaced and its group retried from its last checkpoint ``max_retries`` times. ``registry``
-    (default: the process-wide one) names the components the plan uses.
+    (default: the process-wide one) names the components the plan uses. ``calibration``: this host's
+    (``qarl_bench.run.cost``), for an ETA that starts from the plan's estimate.
     """
     run_dir = Path(run_dir)
     registry = registry or default_registry()
@@ -115,7 +117,7 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
             try:
                 return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
                                    rerun_failed, seed_batch, live, sinks, timeout, max_retries,
-                                   registry)
+                                   registry, calibration)
             finally:
                 store.close()
                 for sink in sinks:
@@ -138,7 +140,7 @@ def _remove_temporaries(run_dir: Path) -> None:
 
 
 def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, seed_batch, live,
-                sinks=(), timeout=None, max_retries=MAX_RETRIES, registry=None):
+                sinks=(), timeout=None, max_retries=MAX_RETRIES, registry=None, calibration=None):
     write_manifest(run_dir, plan, store)
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
@@ -187,12 +189,13 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     if not jobs_list:
         return summary
     executor = executor_component.make(jobs)
-    progress = Progress(total=len(plan.trials), done=skipped - failed_before, live=live)
+    progress = Progress(total=len(plan.trials), done=skipped - failed_before, live=live, jobs=jobs)
     for job in jobs_list:
         first = job.trials[0]
         seeds = ",".join(str(t.seed) for t in job.trials)
+        cost = None if calibration is None else group_parts(job.trials, calibration, registry)
         progress.add_group(job.id, f"{first.env_id} {first.algorithm_label} s{seeds}",
-                           first.budget["iterations"])
+                           first.budget["iterations"], cost)
 
     by_id = {t.id: t for t in plan.trials}
 

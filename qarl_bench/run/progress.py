@@ -1,4 +1,10 @@
-"""Progress of a run: a live table on a terminal (rich), plain log lines otherwise."""
+"""Progress of a run: a live table on a terminal (rich), plain log lines otherwise.
+
+Given the plan's cost estimate of each group (``qarl_bench.run.cost``), the ETA starts from it and
+learns the host's real speed as the groups advance: estimated seconds of work done per second a
+worker has been busy, the estimate itself weighing as ``PRIOR_S`` seconds of observation at speed 1.
+Without an estimate it extrapolates the fraction of trials done.
+"""
 
 from __future__ import annotations
 
@@ -22,13 +28,33 @@ class GroupView:
     rate: float | None = None
     phase: str = "queued"
     started: float = field(default_factory=time.monotonic)
+    cost: tuple[float, float] | None = None  # estimated seconds: training, final evaluation
+    base: int | None = None  # the iteration it started from here (a resumed group starts past 0)
+
+    def estimated_done(self) -> float:
+        """Estimated seconds of work this group has done in this run."""
+        if self.cost is None or self.base is None:
+            return 0.0
+        return self.cost[0] * (self.iteration - self.base) / max(1, self.iterations)
+
+    def estimated_left(self) -> float:
+        if self.cost is None:
+            return 0.0
+        return self.cost[0] * (1 - self.iteration / max(1, self.iterations)) + self.cost[1]
+
+
+PRIOR_S = 60.0
 
 
 class Progress:
     """Counts trials done / running / failed, shows each running group's env steps/s and an ETA."""
 
-    def __init__(self, total: int, done: int = 0, live: bool | None = None, stream=None):
+    def __init__(self, total: int, done: int = 0, live: bool | None = None, stream=None,
+                 jobs: int = 1):
         self.stream = stream or sys.stderr
+        self.jobs = jobs
+        self.busy_s = 0.0  # worker seconds of the groups finished here
+        self.estimated_s = 0.0  # their estimated seconds
         self.total, self.done, self.failed = total, done, 0
         self.groups: dict[str, GroupView] = {}
         self.start = time.monotonic()
@@ -50,8 +76,9 @@ class Progress:
             self.live.refresh()
             self.live.__exit__(*exc)
 
-    def add_group(self, gid: str, label: str, iterations: int) -> None:
-        self.groups[gid] = GroupView(label, iterations)
+    def add_group(self, gid: str, label: str, iterations: int,
+                  cost: tuple[float, float] | None = None) -> None:
+        self.groups[gid] = GroupView(label, iterations, cost=cost)
 
     def update(self, gid: str, info: dict[str, Any]) -> None:
         view = self.groups.get(gid)
@@ -60,6 +87,8 @@ class Progress:
         if view.phase == "queued":
             view.started = time.monotonic()
         view.phase = info.get("phase", view.phase)
+        if "iteration" in info and view.base is None:
+            view.base = info["iteration"] - 1
         view.iteration = info.get("iteration", view.iteration)
         if info.get("env_steps_per_s") is not None:
             view.rate = info["env_steps_per_s"]
@@ -70,7 +99,10 @@ class Progress:
         self._line(f"{view.label if view else gid}: {text}", force=True)
 
     def group_finished(self, gid: str, n_trials: int, ok: bool) -> None:
-        self.groups.pop(gid, None)
+        view = self.groups.pop(gid, None)
+        if view is not None and view.cost is not None and view.phase != "queued":
+            self.busy_s += time.monotonic() - view.started
+            self.estimated_s += view.estimated_done() + (view.cost[1] if ok else 0.0)
         if ok:
             self.done += n_trials
         else:
@@ -81,6 +113,8 @@ class Progress:
         self._refresh(None)
 
     def eta(self) -> str:
+        if self.groups and all(v.cost is not None for v in self.groups.values()):
+            return _clock(self.estimated_eta())
         work = [(v.iteration, v.iterations) for v in self.groups.values()]
         fraction_running = sum(i / max(1, n) for i, n in work)
         finished = self.finished_here + fraction_running
@@ -88,13 +122,23 @@ class Progress:
         if finished <= 0 or remaining <= 0:
             return "-"
         per_unit = (time.monotonic() - self.start) / finished
-        seconds = per_unit * max(0.0, remaining - fraction_running)
-        return time.strftime("%H:%M:%S", time.gmtime(seconds))
+        return _clock(per_unit * max(0.0, remaining - fraction_running))
+
+    def estimated_eta(self) -> float:
+        """Seconds left: the groups' estimated work left, scheduled on the workers, at the speed seen."""
+        from qarl_bench.run.cost import schedule
+
+        now = time.monotonic()
+        running = [v for v in self.groups.values() if v.phase != "queued"]
+        done = self.estimated_s + sum(v.estimated_done() for v in running)
+        busy = self.busy_s + sum(now - v.started for v in running)
+        speed = (done + PRIOR_S) / (busy + PRIOR_S)
+        return schedule([v.estimated_left() for v in self.groups.values()], self.jobs) / speed
 
     def _table(self) -> Group:
         running = [v for v in self.groups.values() if v.phase != "queued"]
         queued = len(self.groups) - len(running)
-        elapsed = time.strftime("%H:%M:%S", time.gmtime(time.monotonic() - self.start))
+        elapsed = _clock(time.monotonic() - self.start)
         summary = Text(f"trials {self.done}/{self.total} done, {self.failed} failed; "
                        f"{len(running)} groups running, {queued} queued; "
                        f"elapsed {elapsed}, ETA {self.eta()}", style="bold")
@@ -124,3 +168,9 @@ class Progress:
         if force or now - self.last_line >= 5.0:
             self.last_line = now
             print(text, file=self.stream, flush=True)
+
+
+def _clock(seconds: float) -> str:
+    from qarl_bench.run.cost import duration
+
+    return duration(seconds)
