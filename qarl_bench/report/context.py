@@ -54,6 +54,7 @@ class ReportContext:
     formats: tuple[str, ...] = ()
     build_sections: Callable[[ReportContext], list[Section]] | None = None
     build_figures: Callable[[ReportContext], dict[str, list[Figure]]] | None = None
+    videos: list[dict] = field(default_factory=list)  # report: {videos: true}; see report.videos
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property

@@ -50,9 +50,13 @@ def markdown_table(table: Table) -> list[str]:
 
 
 def write_markdown(ctx: ReportContext) -> list[str]:
+    from qarl_bench.report import videos
+
     lines = [f"# {_title(ctx)}", ""]
     show_figures = "figures" in ctx.formats
     for section in ctx.sections:
+        if section is _videos_before(ctx):
+            lines += videos.markdown(ctx.videos)
         lines += [f"## {section.title}", ""]
         for paragraph in section.text:
             lines += [paragraph, ""]
@@ -61,7 +65,16 @@ def write_markdown(ctx: ReportContext) -> list[str]:
         if show_figures:
             for fig in ctx.section_figures(section):
                 lines += [f"![{fig.title}](figures/{fig.name})", "", f"*{fig.caption}*", ""]
+    if _videos_before(ctx) is None:
+        lines += videos.markdown(ctx.videos)
     return [_write(ctx.out / "index.md", "\n".join(lines).rstrip() + "\n")]
+
+
+def _videos_before(ctx: ReportContext) -> Section | None:
+    """The section the videos come before: the one after the results table (None: at the end)."""
+    keys = [[t.key for t in s.tables] for s in ctx.sections]
+    after = next((i for i, k in enumerate(keys) if "results" in k), None)
+    return ctx.sections[after + 1] if after is not None and after + 1 < len(ctx.sections) else None
 
 
 # --- HTML -------------------------------------------------------------------------------------------
@@ -109,13 +122,24 @@ def _html_section(ctx: ReportContext, section: Section) -> list[str]:
 
 
 def write_html(ctx: ReportContext) -> list[str]:
+    from qarl_bench.report import videos
+
     e, title = html.escape, _title(ctx)
-    toc = "".join(f'<li><a href="#{_anchor(s.title)}">{e(s.title)}</a></li>' for s in ctx.sections)
+    entries = [(_anchor(s.title), s.title) for s in ctx.sections]
+    if ctx.videos:
+        before = _videos_before(ctx)
+        at = ctx.sections.index(before) if before is not None else len(entries)
+        entries.insert(at, (videos.ANCHOR, "Videos"))
+    toc = "".join(f'<li><a href="#{a}">{e(t)}</a></li>' for a, t in entries)
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              f"<title>{e(title)}</title><style>{CSS}</style></head><body>",
              f"<h1>{e(title)}</h1>", f"<nav><ul>{toc}</ul></nav>"]
     for section in ctx.sections:
+        if section is _videos_before(ctx):
+            parts += videos.html(ctx.videos)
         parts += _html_section(ctx, section)
+    if _videos_before(ctx) is None:
+        parts += videos.html(ctx.videos)
     parts.append("</body></html>")
     return [_write(ctx.out / "index.html", "\n".join(parts) + "\n")]
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +13,7 @@ from pydantic import ValidationError
 from qarl_bench.errors import UserError, did_you_mean
 from qarl_bench.report.config import ReportConfig
 from qarl_bench.report.context import ReportContext
-from qarl_bench.report.data import load
+from qarl_bench.report.data import _run_name, load
 from qarl_bench.report.document import sections
 from qarl_bench.report.figures import all_figures
 
@@ -37,12 +39,13 @@ def _config(config: ReportConfig | dict[str, Any] | None, runs) -> ReportConfig:
 
 def write_report(
     run_dirs: list[Path], out: Path, config: ReportConfig | dict[str, Any] | None = None,
-    registry=None,
+    registry=None, log: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Write the report of one or more run folders into ``out``; returns the written files, sorted.
 
     ``config``: the report settings; None reads them from the first run whose meta has "report"
     (else the defaults). ``registry``: where reporters and metrics come from (default: the process's).
+    ``log``: where a skipped step says why, one line (default: standard error).
     """
     if registry is None:
         from qarl_bench.registry import default_registry
@@ -68,7 +71,17 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     ctx = ReportContext(data, cfg, out, metrics, tuple(names), build_sections=sections,
                         build_figures=all_figures)
+    if cfg.videos:
+        from qarl_bench.report import videos
+
+        runs = []
+        for run in map(Path, run_dirs):
+            name = _run_name(run)
+            runs.append((name, run.parent if run.is_file() else run,
+                         {t.id for t in data.trials if t.run == name and t.done}))
+        ctx.videos = videos.film(runs, out, log or (lambda line: print(line, file=sys.stderr)))
     written = set()
     for name in names:
         written.update(registry.get("reporter", name).write(ctx))
+    written.update(str(out / v["file"]) for v in ctx.videos)
     return sorted(Path(p) for p in written)

@@ -256,6 +256,12 @@ class ReportConfig(Params):
         "seeds on, the min-max over seeds below it",
     )
     dpi: PositiveInt = Field(100, le=1200, description="resolution of the figures")
+    videos: bool = added_option(
+        False, "film each finished trial's final protagonist, nominal and against its own adversary "
+        "(one episode, GIF, as `qarl-bench render` does) and show the videos in index.html and "
+        "index.md; needs an OpenGL backend (MUJOCO_GL=egl offscreen; without one the videos are "
+        "skipped with one line)"
+    )
 
 
 class Suite(Params):
