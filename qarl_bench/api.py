@@ -255,7 +255,8 @@ class Curriculum(abc.ABC):
         """Report finished episodes: their values and discounted protagonist returns."""
 
     def end_iteration(self, iteration: int) -> None:  # noqa: B027 - optional hook
-        """Called once after every training iteration (schedules that move with time use it)."""
+        """Called once after every training iteration, after its ``observe``, with the 0-based index of
+        the iteration just trained (schedules that move with time use it)."""
 
     @abc.abstractmethod
     def mean(self) -> float:
@@ -263,7 +264,10 @@ class Curriculum(abc.ABC):
 
     @abc.abstractmethod
     def log_state(self) -> dict[str, float]:
-        """Scalars describing the current state (shape, mean, accepted, target reached...)."""
+        """Scalars describing the current state (shape, mean, accepted, target reached...).
+
+        The built-in agents call it before the iteration's ``observe``, so iteration i's curve shows
+        the state iteration i trained with."""
 
     @abc.abstractmethod
     def state_dict(self) -> dict[str, Any]: ...

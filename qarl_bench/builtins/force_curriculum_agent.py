@@ -125,9 +125,10 @@ class ForceCurriculumAgent(TwoPhaseAgent):
         for s, curriculum in enumerate(self.curricula):
             latents = np.concatenate([phase[s][0] for phase in self._pairs])
             returns = np.concatenate([phase[s][1] for phase in self._pairs])
+            # The curve records the state this iteration trained with, before the teacher moves.
+            row = {f"curriculum/{k}": float(v) for k, v in curriculum.log_state().items()}
             curriculum.observe(latents, returns)
             curriculum.end_iteration(iteration)
-            row = {f"curriculum/{k}": float(v) for k, v in curriculum.log_state().items()}
             row["force/budget"] = float(self.budget[s].mean())
             out.append(row)
         self._pairs = []

@@ -53,11 +53,12 @@ class QARLAgent(TwoPhaseAgent):
     ) -> list[dict[str, float]]:
         out = []
         for s, curriculum in enumerate(self.curricula):
+            # The curve records the state this iteration trained with, before the teacher moves.
+            out.append({f"curriculum/{k}": float(v) for k, v in curriculum.log_state().items()})
             v_a, j_a = adversary_phase.pairs(s)
             v_p, j_p = protagonist_phase.pairs(s)
             curriculum.observe(np.concatenate([v_a, v_p]), np.concatenate([j_a, j_p]))
             curriculum.end_iteration(iteration)
-            out.append({f"curriculum/{k}": float(v) for k, v in curriculum.log_state().items()})
         return out
 
     def protagonist_extra(self) -> np.ndarray:

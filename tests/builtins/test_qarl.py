@@ -8,6 +8,7 @@ import torch
 
 from qarl_bench.api import Curriculum, CurriculumContext
 from qarl_bench.builtins.curricula import SelfPacedGamma, SelfPacedGammaParams
+from qarl_bench.builtins.curricula.schedules import LinearParams, LinearSchedule
 from qarl_bench.builtins.qarl import QARLAgent, QARLParams
 from qarl_bench.registry import build_registry
 from qarl_bench.run.rollout import run_episodes
@@ -96,7 +97,20 @@ def test_the_curriculum_gets_both_phases_pairs_each_iteration():
         values, returns = spy.observed[0]
         assert np.allclose(values, np.tile(np.linspace(0.01, 0.03, N), 2))
         assert len(returns) == 2 * N and np.all(returns >= 0) and returns.max() > 0
-    assert rows[1][0]["curriculum/calls"] == 2.0
+    # the curve records the state each iteration trained with: before its own pairs arrive
+    assert [r[0]["curriculum/calls"] for r in rows] == [0.0, 1.0]
+
+
+def test_the_curve_records_the_curriculum_value_the_iteration_trained_with():
+    cctx = CurriculumContext(iterations=3, episodes_per_phase=N, gamma=0.99, horizon=H)
+    agent = QARLAgent(QARLParams(**SMALL), toy_context(
+        seeds=[0], episodes=N, horizon=H, curriculum=lambda: LinearSchedule(LinearParams(), cctx)))
+    for it in range(3):
+        row = agent.train_iteration(it)[0]
+        stored = agent.adversary_player.buffer.data[0, agent.adversary_player.buffer.size - 1, -1]
+        assert row["curriculum/mean"] == pytest.approx(float(stored))
+        if it == 0:
+            assert row["curriculum/mean"] == pytest.approx(0.05)
 
 
 def test_evaluation_appends_zero_for_the_protagonist_and_the_mean_for_the_adversary():
