@@ -309,7 +309,13 @@ class Budget:
 
 @dataclass
 class AgentContext:
-    """Everything the host hands an algorithm when it builds a trial group."""
+    """Everything the host hands an algorithm when it builds a trial group.
+
+    ``robustness`` is the environment's robustness parameters as the suite resolved them (name ->
+    declaration with its kind, range and points): what ``TwoPlayerEnv.perturb`` accepts, and what an
+    algorithm that randomizes the physics (domain randomization) samples from. ``environment`` is the
+    whole resolved declaration (None in hand-made contexts).
+    """
 
     spec: EnvSpec
     make_env: EnvFactory
@@ -319,6 +325,8 @@ class AgentContext:
     precision: str = "fp32"
     curriculum: Callable[[], Curriculum] | None = None  # builds one fresh curriculum per seed
     threads: int = 1
+    robustness: Mapping[str, PerturbationDecl] = field(default_factory=dict)
+    environment: EnvironmentDecl | None = None
 
 
 class Agent(abc.ABC):
@@ -365,14 +373,28 @@ class Capabilities:
     updates_per_env_step: float = 1 / 3  # for the plan's estimate
 
 
+Problems = list[tuple[tuple[str | int, ...], str]]
+"""(location path, message) pairs; the path is inside the block being checked (e.g. ("ranges",
+"pole_mass") inside an algorithm's ``params:``)."""
+
+
 @dataclass(frozen=True)
 class AlgorithmComponent:
+    """An algorithm: ``build(params, ctx)`` makes the Agent of one trial group.
+
+    ``update_rate(params)``: gradient steps per env step, for the plan's estimate (default:
+    ``capabilities.updates_per_env_step``). ``validate(params, environment)``: problems of params that
+    depend on the environment (e.g. a robustness parameter it does not declare), called by
+    ``validate`` for every (environment, algorithm) pair of the suite, located under ``params:``.
+    """
+
     name: str
     description: str
     params: type[Params]
     build: Callable[[Params, AgentContext], Agent]
     capabilities: Capabilities = field(default_factory=Capabilities)
     update_rate: Callable[[Params], float] | None = None  # gradient steps per env step, from params
+    validate: Callable[[Params, EnvironmentDecl], Problems] | None = None
 
 
 @dataclass(frozen=True)
@@ -385,11 +407,20 @@ class CurriculumComponent:
 
 @dataclass(frozen=True)
 class MetricComponent:
-    """A pure function over per-seed scores, shape (n_seeds,) -> float."""
+    """A pure function that reduces the last axis of an array to a number.
+
+    ``over="seeds"`` (the default): ``fn(scores)`` over per-seed scores, (n_seeds,) -> float, and
+    (reps, n_seeds) -> (reps,) for the bootstrap's replicates; such a metric may be the report's
+    statistic (``report: {metric: NAME}``) and is a column of the "every statistic" table.
+    ``over="returns"``: ``fn(returns)`` over every nominal evaluation episode's return of the finished
+    seeds of one (environment, algorithm), shape (n_seeds, episodes) -> float (e.g. the mean of the
+    worst 10% of episodes); a column of the "per-episode statistics" table.
+    """
 
     name: str
     description: str
     fn: Callable[[np.ndarray], float]
+    over: Literal["seeds", "returns"] = "seeds"
 
 
 @dataclass(frozen=True)

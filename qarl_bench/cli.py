@@ -1,4 +1,4 @@
-"""``qarl-bench``: validate, plan, run, report, plugins, render, verify.
+"""``qarl-bench``: validate, plan, run, report, plugins, render, verify, schema, new-plugin.
 
 Exit codes: 0 ok; 1 a trial failed (run) or an internal error; 2 bad input or usage; 130 interrupted.
 Messages for users are single lines; tracebacks of internal errors go to a log file, never the screen.
@@ -7,6 +7,7 @@ Messages for users are single lines; tracebacks of internal errors go to a log f
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import shutil
@@ -62,7 +63,8 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="aggregate run folders into a report")
     rep.add_argument("runs", nargs="+", metavar="RUN_DIR")
     rep.add_argument("--out", default=None, help="report folder (default reports/<name>)")
-    sub.add_parser("plugins", help="list the registered components")
+    plugins = sub.add_parser("plugins", help="list the registered components (and broken plugins)")
+    plugins.add_argument("--json", action="store_true", help="machine-readable: one JSON document")
     ren = sub.add_parser("render", help="film the trained protagonists of a run folder (needs OpenGL)",
                          description="Film each finished trial's final protagonist: nominal and against "
                          "its trained adversary (arrows show the adversary's forces), optionally "
@@ -82,6 +84,12 @@ def _parser() -> argparse.ArgumentParser:
     ver.add_argument("--trial", required=True, metavar="ID")
     ver.add_argument("--iterations", type=_positive, default=1, metavar="N",
                      help="training iterations to repeat (default 1)")
+    sc = sub.add_parser("schema", help="print the JSON Schema of suite files (with every plugin's params)")
+    sc.add_argument("--out", default=None, help="write it to this file instead")
+    new = sub.add_parser("new-plugin", help="write a plugin package skeleton whose tests pass")
+    new.add_argument("name", metavar="NAME", help="the component's name, e.g. my-sac")
+    new.add_argument("--kind", default="algorithm", choices=("algorithm", "curriculum", "metric"))
+    new.add_argument("--out", default=None, help="folder to create (default ./qarl-bench-NAME)")
     return p
 
 
@@ -231,6 +239,12 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
+    registry = _registry()
+    if args.json:
+        from qarl_bench.registry import describe
+
+        print(json.dumps(describe(registry), indent=2, sort_keys=False))
+        return 0
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
@@ -238,9 +252,11 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     table = Table(title="registered components")
     for col in ("kind", "name", "source", "description"):
         table.add_column(col)
-    for entry in _registry().entries():
+    for entry in registry.entries():
         table.add_row(*(escape(x) for x in (entry.kind, entry.name, entry.source, entry.description)))
     Console(width=max(140, Console().width)).print(table)
+    for broken in registry.broken:
+        print(f"qarl-bench: {broken}", file=sys.stderr)
     return 0
 
 
@@ -272,8 +288,38 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return 1
 
 
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from qarl_bench.suite.jsonschema import render
+
+    text = render(_registry())
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"schema written to {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_new_plugin(args: argparse.Namespace) -> int:
+    from qarl_bench.scaffold import write_package
+
+    folder = write_package(args.name, args.kind, Path(args.out) if args.out else None)
+    print(f"{args.kind} plugin {args.name!r} written to {folder}; next: pip install -e {folder} "
+          f"&& pytest {folder}")
+    return 0
+
+
+def _warn_broken() -> None:
+    """Every command that loads the plugins says which were skipped (one line each)."""
+    for broken in _registry().broken:
+        print(f"qarl-bench: warning: {broken}", file=sys.stderr)
+
+
 COMMANDS = {"validate": cmd_validate, "plan": cmd_plan, "run": cmd_run, "report": cmd_report,
-            "plugins": cmd_plugins, "render": cmd_render, "verify": cmd_verify}
+            "plugins": cmd_plugins, "render": cmd_render, "verify": cmd_verify, "schema": cmd_schema,
+            "new-plugin": cmd_new_plugin}
+WARN_BROKEN = ("validate", "plan", "run", "report", "render", "verify", "schema")
 
 
 def _log_path() -> Path:
@@ -290,6 +336,8 @@ def main(argv: list[str] | None = None) -> int:
     # started with `&` or nohup must still stop cleanly on `kill -INT`.
     previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
+        if args.command in WARN_BROKEN:
+            _warn_broken()
         return COMMANDS[args.command](args)
     except SuiteError as exc:
         for problem in exc.problems:

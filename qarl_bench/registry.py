@@ -3,6 +3,10 @@
 Sources, in order: the built-ins (a fixed tuple of modules, registered through the same hooks a third
 party uses), entry points of group ``qarl_bench``, and the ``*.py`` files of local plugin folders
 (``./plugins`` of the working directory and every folder in ``QARL_BENCH_PLUGINS``, ``:``-separated).
+
+A third-party plugin that fails (its import raises, it implements an unknown hook, a hook raises,
+or it registers a name another source has) is skipped: its components are missing, and the registry
+keeps why (``Registry.broken``), which ``plugins`` shows and every other command warns about.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import importlib.metadata
 import importlib.util
 import os
 import sys
+import traceback
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -28,7 +33,7 @@ from qarl_bench.api import (
     MetricComponent,
     ReporterComponent,
 )
-from qarl_bench.errors import UserError
+from qarl_bench.errors import UserError, did_you_mean
 
 BUILTINS = (
     "qarl_bench.builtins.random_agent",
@@ -62,12 +67,49 @@ class Entry:
         return self.component.description
 
 
+@dataclass(frozen=True)
+class BrokenPlugin:
+    """A plugin that could not be loaded or registered: skipped, with why and where."""
+
+    source: str  # distribution and version, module path or file, as in `qarl-bench plugins`
+    error: str  # the exception's type name
+    message: str
+    location: str  # FILE:LINE where the exception was raised (the plugin's own frame if any)
+    names: tuple[str, ...] = ()  # "kind name" of components it had registered before failing
+
+    def __str__(self) -> str:
+        where = f" ({self.location})" if self.location else ""
+        return f"plugin {self.source} is broken and skipped: {self.error}: {self.message}{where}"
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"source": self.source, "error": self.error, "message": self.message,
+                "location": self.location, "names": list(self.names)}
+
+
+def _location(exc: BaseException) -> str:
+    """FILE:LINE of the innermost frame outside the host and the import machinery."""
+    tb = traceback.extract_tb(exc.__traceback__)
+    host = str(Path(__file__).parent)
+    frames = [f for f in tb if not f.filename.startswith(host) and "importlib" not in f.filename
+              and not f.filename.startswith("<frozen")]
+    if isinstance(exc, SyntaxError) and exc.filename:
+        return f"{exc.filename}:{exc.lineno}"
+    frame = frames[-1] if frames else (tb[-1] if tb else None)
+    return f"{frame.filename}:{frame.lineno}" if frame else ""
+
+
+def _broken(source: str, exc: BaseException, names: tuple[str, ...] = ()) -> BrokenPlugin:
+    message = str(exc).splitlines()[0] if str(exc) else ""
+    return BrokenPlugin(source, type(exc).__name__, message, _location(exc), names)
+
+
 class Registry:
     """The narrow object plugins see: ``add_*`` methods, nothing of the host's internals."""
 
     def __init__(self) -> None:
         self._entries: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
         self._source = "<unknown>"
+        self.broken: list[BrokenPlugin] = []
 
     def _add(self, kind: str, component: Any) -> None:
         name = component.name
@@ -110,6 +152,22 @@ class Registry:
     def entries(self) -> list[Entry]:
         return [e for kind in KINDS for _, e in sorted(self._entries[kind].items())]
 
+    def _drop_source(self, source: str) -> tuple[str, ...]:
+        dropped = []
+        for kind, table in self._entries.items():
+            for name in [n for n, e in table.items() if e.source == source]:
+                del table[name]
+                dropped.append(f"{kind} {name}")
+        return tuple(dropped)
+
+    def missing(self, kind: str, name: str) -> str:
+        """Why a name may be unknown: '' or '; ' + the broken plugins (the one that had it first)."""
+        if not self.broken:
+            return ""
+        had = [b for b in self.broken if f"{kind} {name}" in b.names]
+        shown = had or self.broken
+        return "; " + "; ".join(str(b) for b in shown)
+
 
 def _local_plugin_dirs() -> list[Path]:
     dirs = [Path.cwd() / "plugins"]
@@ -126,51 +184,94 @@ def _load_file(path: Path) -> Any:
     name = f"qarl_bench_local_{path.stem}"
     spec = importlib.util.spec_from_file_location(name, path)
     if spec is None or spec.loader is None:
-        raise UserError(f"{path}: cannot be imported as a plugin")
+        raise ImportError(f"{path}: cannot be imported as a plugin")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:
         spec.loader.exec_module(module)
-    except Exception as exc:
-        raise UserError(f"{path}: plugin failed to import: {type(exc).__name__}: {exc}") from exc
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
     return module
 
 
-def make_plugin_manager() -> tuple[pluggy.PluginManager, dict[int, str]]:
+def _unknown_hooks(plugin: Any) -> list[str]:
+    """Names of functions marked @hookimpl whose hook the host does not define."""
+    marker = f"{hookspecs.hookimpl.project_name}_impl"
+    known = {n for n in dir(hookspecs) if n.startswith("register_")}
+    out = []
+    for attr in dir(plugin):
+        try:
+            value = getattr(plugin, attr)
+        except Exception:  # noqa: S112 - attributes that cannot be read are not hooks
+            continue
+        if callable(value) and hasattr(value, marker) and attr not in known:
+            out.append(attr)
+    return out
+
+
+def make_plugin_manager() -> tuple[pluggy.PluginManager, dict[int, str], list[BrokenPlugin]]:
+    """The manager with every source that loads; the ones that fail are returned as broken.
+
+    A built-in that fails to import is the host's own bug: it raises.
+    """
     pm = pluggy.PluginManager("qarl_bench")
     pm.add_hookspecs(hookspecs)
     if os.environ.get("QARL_BENCH_TRACE"):
         pm.trace.root.setwriter(lambda msg: print(msg, end="", file=sys.stderr))
         pm.enable_tracing()
     sources: dict[int, str] = {}
+    broken: list[BrokenPlugin] = []
+
+    def register(plugin: Any, name: str, source: str) -> None:
+        unknown = _unknown_hooks(plugin)
+        if unknown:
+            where = getattr(getattr(plugin, unknown[0]), "__code__", None)
+            location = f"{where.co_filename}:{where.co_firstlineno}" if where else ""
+            known = [n for n in dir(hookspecs) if n.startswith("register_")]
+            hint = did_you_mean(unknown[0], known)
+            broken.append(BrokenPlugin(source, "PluginValidationError",
+                                       f"implements an unknown hook {unknown[0]!r}{hint}", location))
+            return
+        pm.register(plugin, name=name)
+        sources[id(plugin)] = source
+
     for modname in BUILTINS:
         module = importlib.import_module(modname)
         pm.register(module, name=modname)
         sources[id(module)] = modname
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        source = f"{ep.dist.name} {ep.dist.version}" if ep.dist is not None else f"entry point {ep.value}"
         try:
             plugin = ep.load()
         except Exception as exc:
-            dist = ep.dist.name if ep.dist else ep.value
-            raise UserError(f"plugin {ep.name!r} from {dist} failed to load: {exc}") from exc
+            broken.append(_broken(f"{source} (entry point {ep.name} = {ep.value})", exc))
+            continue
         if pm.is_registered(plugin):
             continue
-        pm.register(plugin, name=f"entrypoint:{ep.name}")
-        sources[id(plugin)] = (
-            f"{ep.dist.name} {ep.dist.version}" if ep.dist is not None else f"entry point {ep.value}"
-        )
+        register(plugin, f"entrypoint:{ep.name}", source)
     for folder in _local_plugin_dirs():
         for path in sorted(folder.glob("*.py")):
             if path.name.startswith("_"):
                 continue
-            module = _load_file(path)
-            pm.register(module, name=f"local:{path}")
-            sources[id(module)] = str(path)
-    try:
-        pm.check_pending()
-    except pluggy.PluginValidationError as exc:
-        raise UserError(f"plugin {exc.plugin!r} implements an unknown hook: {exc}") from exc
-    return pm, sources
+            try:
+                module = _load_file(path)
+            except Exception as exc:
+                broken.append(_broken(str(path), exc))
+                continue
+            register(module, f"local:{path}", str(path))
+    pm.check_pending()  # every remaining plugin implements only known hooks
+    return pm, sources, broken
+
+
+HOOK_ORDER = (
+    "register_environments",
+    "register_curricula",
+    "register_algorithms",
+    "register_metrics",
+    "register_reporters",
+    "register_executors",
+)
 
 
 def _call(hook_name: str, source: str, function: Any, registry: Registry) -> None:
@@ -188,19 +289,26 @@ def _call(hook_name: str, source: str, function: Any, registry: Registry) -> Non
 
 
 def build_registry() -> Registry:
-    pm, sources = make_plugin_manager()
+    """Every source's components. A plugin that fails to import or to register is skipped and kept
+    in ``registry.broken`` (with the components it had added removed); the built-ins must not fail."""
+    pm, sources, broken = make_plugin_manager()
     registry = Registry()
-    for hook_name in (
-        "register_environments",
-        "register_curricula",
-        "register_algorithms",
-        "register_metrics",
-        "register_reporters",
-        "register_executors",
-    ):
-        for impl in reversed(getattr(pm.hook, hook_name).get_hookimpls()):
-            registry._source = sources.get(id(impl.plugin), impl.plugin_name)
-            _call(hook_name, registry._source, impl.function, registry)
+    registry.broken = broken
+    failed: set[str] = set()
+    builtin = set(BUILTINS)
+    for hook_name in HOOK_ORDER:
+        for impl in getattr(pm.hook, hook_name).get_hookimpls():  # in registration order: built-ins first
+            source = sources.get(id(impl.plugin), impl.plugin_name)
+            if source in failed:
+                continue
+            registry._source = source
+            try:
+                _call(hook_name, source, impl.function, registry)
+            except Exception as exc:
+                if impl.plugin_name in builtin:
+                    raise
+                failed.add(source)
+                registry.broken.append(_broken(source, exc, registry._drop_source(source)))
     registry._source = "<host>"
     return registry
 
@@ -209,3 +317,26 @@ def build_registry() -> Registry:
 def default_registry() -> Registry:
     """The process-wide registry (built once; tests build their own with ``build_registry``)."""
     return build_registry()
+
+
+def describe(registry: Registry) -> dict[str, Any]:
+    """The registry as plain data (``qarl-bench plugins --json``): components with their source, and
+    for algorithms and curricula their params' JSON Schema (and an algorithm's capabilities); then
+    the broken plugins with why and where."""
+    import dataclasses
+
+    components = []
+    for entry in registry.entries():
+        row: dict[str, Any] = {"kind": entry.kind, "name": entry.name, "source": entry.source,
+                               "description": entry.description}
+        component = entry.component
+        if entry.kind in ("algorithm", "curriculum"):
+            row["params"] = component.params.model_json_schema()
+        if entry.kind == "algorithm":
+            row["capabilities"] = dataclasses.asdict(component.capabilities)
+        if entry.kind == "environment":
+            row["tags"] = list(component.tags)
+        if entry.kind == "metric":
+            row["over"] = component.over
+        components.append(row)
+    return {"components": components, "broken": [b.as_dict() for b in registry.broken]}

@@ -4,11 +4,8 @@ import inspect
 import textwrap
 from pathlib import Path
 
-import pytest
-
 from qarl_bench import hookspecs
 from qarl_bench.cli import main
-from qarl_bench.errors import UserError
 from qarl_bench.registry import build_registry
 
 ROOT = Path(__file__).parents[1]
@@ -86,16 +83,21 @@ def test_every_hook_is_documented():
         assert hook in EVERY_HOOK
 
 
-def test_duplicate_name_names_both_sources(tmp_path, monkeypatch):
+def test_duplicate_name_names_both_sources_and_skips_the_second(tmp_path, monkeypatch):
     dup = EVERY_HOOK.replace('"t-algo"', '"random"')
     folder = local_plugins(tmp_path, monkeypatch, dup=dup)
-    with pytest.raises(UserError) as err:
-        build_registry()
-    assert "qarl_bench.builtins.random_agent" in str(err.value)
-    assert str(folder / "dup.py") in str(err.value) or "dup.py" in str(err.value)
+    registry = build_registry()
+    (broken,) = registry.broken
+    assert "qarl_bench.builtins.random_agent" in broken.message and "dup.py" in broken.source
+    assert broken.error == "UserError"
+    # the plugin is skipped whole: what it registered before the clash is gone too
+    assert registry.find("environment", "t-env") is None
+    assert registry.find("curriculum", "t-curriculum") is None
+    assert registry.find("algorithm", "random") is not None  # the built-in stays
+    assert str(folder / "dup.py") in str(broken) or "dup.py" in str(broken)
 
 
-def test_unknown_hook_is_refused(tmp_path, monkeypatch):
+def test_unknown_hook_is_refused_with_a_did_you_mean(tmp_path, monkeypatch):
     local_plugins(tmp_path, monkeypatch, typo=textwrap.dedent('''
         from qarl_bench.hookspecs import hookimpl
 
@@ -103,14 +105,59 @@ def test_unknown_hook_is_refused(tmp_path, monkeypatch):
         def register_algorithmz(registry):
             pass
     '''))
-    with pytest.raises(UserError, match="unknown hook"):
-        build_registry()
+    (broken,) = build_registry().broken
+    assert "unknown hook 'register_algorithmz'" in broken.message
+    assert "did you mean 'register_algorithms'" in broken.message
+    assert broken.location.endswith("typo.py:4")
 
 
-def test_plugin_that_fails_to_import_is_named(tmp_path, monkeypatch):
-    local_plugins(tmp_path, monkeypatch, broken="import not_a_module_anywhere\n")
-    with pytest.raises(UserError, match="broken.py: plugin failed to import"):
-        build_registry()
+def test_plugin_that_fails_to_import_is_skipped_with_its_type_and_location(tmp_path, monkeypatch):
+    local_plugins(tmp_path, monkeypatch, broken="x = 1\nimport not_a_module_anywhere\n", every=EVERY_HOOK)
+    registry = build_registry()
+    (broken,) = registry.broken
+    assert broken.error == "ModuleNotFoundError" and "not_a_module_anywhere" in broken.message
+    assert broken.location.endswith("broken.py:2") and broken.source.endswith("broken.py")
+    assert registry.find("algorithm", "t-algo") is not None  # the other plugin still loads
+
+
+def test_a_hook_that_raises_is_skipped_and_its_components_removed(tmp_path, monkeypatch):
+    executor = 'registry.add_executor(api.ExecutorComponent("t-executor", "test", make=lambda jobs: None))'
+    text = EVERY_HOOK.replace(executor, 'raise RuntimeError("no executor today")')
+    local_plugins(tmp_path, monkeypatch, half=text)
+    registry = build_registry()
+    (broken,) = registry.broken
+    assert broken.error == "RuntimeError" and "half.py:" in broken.location
+    assert "algorithm t-algo" in broken.names and registry.find("algorithm", "t-algo") is None
+
+
+def test_broken_plugins_are_reported_by_every_command_and_block_only_their_users(tmp_path, monkeypatch,
+                                                                                 capsys):
+    import json
+
+    from qarl_bench import registry as registry_module
+
+    local_plugins(tmp_path, monkeypatch, broken="raise ImportError('needs a missing library')\n")
+    registry_module.default_registry.cache_clear()
+    try:
+        assert main(["plugins", "--json"]) == 0
+        listing = json.loads(capsys.readouterr().out)
+        (broken,) = listing["broken"]
+        assert broken["error"] == "ImportError" and broken["location"].endswith("broken.py:1")
+        assert any(c["kind"] == "algorithm" and c["name"] == "sac" for c in listing["components"])
+        assert main(["plugins"]) == 0
+        assert "broken and skipped: ImportError: needs a missing library" in capsys.readouterr().err
+        suite = tmp_path / "s.yaml"
+        suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\nalgorithms: [sac]\n")
+        assert main(["validate", str(suite)]) == 0
+        assert "warning: plugin" in capsys.readouterr().err
+        suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\n"
+                         "algorithms: [dr-sac]\n")
+        assert main(["validate", str(suite)]) == 2
+        err = capsys.readouterr().err
+        assert f"{suite}:4:14: unknown algorithm 'dr-sac'" in err
+        assert "ImportError: needs a missing library" in err.splitlines()[-1]
+    finally:
+        registry_module.default_registry.cache_clear()
 
 
 def test_plugins_command_lists_kind_name_source(capsys):

@@ -111,6 +111,7 @@ def build_agent(trials: list[Trial], threads: int = 1, registry: Registry | None
     ctx = AgentContext(
         spec=spec, make_env=make_env, seeds=[t.seed for t in trials], budget=budget,
         device=first.device, precision=first.precision, curriculum=curriculum, threads=threads,
+        robustness=dict(decl.robustness), environment=decl,
     )
     return algorithm.build(params, ctx), make_env, spec
 

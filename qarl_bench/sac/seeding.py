@@ -18,6 +18,7 @@ _TAGS = {
     "evaluate": 14,
     "episodes": 21,
     "curriculum": 22,
+    "physics": 23,  # the physical parameters a domain-randomizing algorithm draws
 }
 
 

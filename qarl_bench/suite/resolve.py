@@ -27,6 +27,7 @@ from pydantic import BaseModel, ValidationError
 from qarl_bench.api import AlgorithmComponent, CurriculumComponent, EnvironmentComponent, EnvironmentDecl
 from qarl_bench.errors import Problem, SuiteError, UserError, did_you_mean
 from qarl_bench.registry import Registry, default_registry
+from qarl_bench.suite.checks import algorithm_problems
 from qarl_bench.suite.loader import Located, load_file
 from qarl_bench.suite.overrides import apply as apply_overrides
 from qarl_bench.suite.plan import Plan, Trial
@@ -252,7 +253,8 @@ def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl |
         offered = [*own, *known]
         where = path if isinstance(raw, str) else path + (source_key,)
         scope.fail(where, f"unknown environment {name!r}{did_you_mean(name, offered)}"
-                          f"; see `qarl-bench plugins` for the {len(known)} registered")
+                          f"; see `qarl-bench plugins` for the {len(known)} registered"
+                          f"{scope.registry.missing('environment', name)}")
         return None
     decl = scope.validate(EnvironmentDecl, merge_environment(component, entry, data, task), path)
     if decl is not None:
@@ -321,7 +323,8 @@ def resolve_curriculum(scope: Scope, ref: Any, path: Loc) -> CurriculumVariant |
     if component is None:
         known = scope.registry.names("curriculum") + list(scope.curricula)
         where = path + ("name",) if isinstance(ref, dict) and "name" in ref else path
-        scope.fail(where, _unknown("curriculum", entry.name, known))
+        scope.fail(where, _unknown("curriculum", entry.name, known)
+                   + scope.registry.missing("curriculum", entry.name))
         return None
     inline = isinstance(ref, dict) and "params" not in ref
     params = scope.params(component.params, entry.params, path if inline else path + ("params",))
@@ -349,7 +352,7 @@ def resolve_algorithm(scope: Scope, index: int, raw: Any) -> list[AlgorithmVaria
         offered = [*own, *known]
         where = path if isinstance(raw, str) else path + ("name",)
         scope.fail(where, f"unknown algorithm {entry.name!r}{did_you_mean(entry.name, offered)}; "
-                          f"known: {', '.join(known)}")
+                          f"known: {', '.join(known)}{scope.registry.missing('algorithm', entry.name)}")
         return []
     params = scope.params(component.params, entry.params, path + ("params",))
     caps = component.capabilities
@@ -501,6 +504,12 @@ def _pairs(scope: Scope, envs: list[EnvironmentDecl], algos: list[AlgorithmVaria
             if algo.component.capabilities.needs_adversary and env.adversary is None:
                 scope.fail(algo.path, f"algorithm {algo.name!r} needs an adversary, but "
                                       f"environment {env.id!r} declares none (adversary:)")
+                continue
+            pair_problems = algorithm_problems(algo.component, algo.params, env)
+            for sub, message in pair_problems:
+                where = algo.path + ("params", *sub)
+                scope.fail(where, message, key=where in scope.doc.key_positions)
+            if pair_problems:
                 continue
             pairs.append((env, algo))
     return pairs
