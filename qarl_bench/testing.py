@@ -108,14 +108,22 @@ def make_context(setup: Setup = Setup(), *, seeds: Sequence[int] | None = None,
     return dataclasses.replace(ctx, **overrides) if overrides else ctx
 
 
-def registry_of(*plugins: Any) -> Registry:
-    """A registry holding only the components of ``plugins`` (modules or objects with hookimpls)."""
+def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
+    """A registry holding only the components of ``plugins`` (modules or objects with hookimpls);
+    ``builtins=True`` adds the built-ins first (what ``resolve_file(..., registry=)`` needs to find
+    environments). Installed and local plugins are never loaded, so a test sees only its own."""
+    import importlib
+
     import pluggy
 
     from qarl_bench import hookspecs
+    from qarl_bench.registry import BUILTINS
 
     pm = pluggy.PluginManager("qarl_bench")
     pm.add_hookspecs(hookspecs)
+    if builtins:
+        for name in BUILTINS:
+            pm.register(importlib.import_module(name), name=name)
     for plugin in plugins:
         pm.register(plugin)
     pm.check_pending()
