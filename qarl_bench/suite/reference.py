@@ -119,11 +119,54 @@ def render(registry: Registry) -> str:
                 out += model_table(component.params) + [""]
             else:
                 out += ["No parameters.", ""]
-    out += ["## Environments", "", "| name | description |", "|---|---|"]
-    for name in registry.names("environment"):
-        out.append(f"| `{name}` | {registry.get('environment', name).description} |")
-    out.append("")
+    out += environments(registry)
     return "\n".join(out)
+
+
+def _adversary(decl: Any) -> str:
+    if not decl:
+        return "none"
+    bodies = decl.get("bodies", {})
+    axes = {tuple(v) for v in bodies.values()}
+    bound = decl.get("bound", 1.0)
+    if len(axes) == 1:
+        return f"{', '.join(bodies)} ({', '.join(next(iter(axes)))}); bound {bound:g}"
+    return "; ".join(f"{b} ({', '.join(a)})" for b, a in bodies.items()) + f"; bound {bound:g}"
+
+
+def _perturbation(name: str, d: dict[str, Any]) -> str:
+    where = d.get("body") or ", ".join(d.get("bodies") or ()) or d.get("field") or "all geoms"
+    if d["kind"] == "friction":
+        where = ", ".join(d.get("geoms") or ()) or "all geoms"
+    mode = "x nominal" if d.get("mode") == "scale" else ""
+    low, high = d["range"]
+    unit = f" {mode}" if mode else ""
+    return f"`{name}`: {d['kind']} of {where}, [{low:g}, {high:g}]{unit}, {d.get('points', 11)} points"
+
+
+def environments(registry: Registry) -> list[str]:
+    """Every environment component; for presets, the adversary and the robustness parameters."""
+    out = ["## Environments", "",
+           "A preset's declaration is overridden key by key by the suite's entry: `adversary: false` "
+           "removes its adversary; under `robustness:`, a mapping of some keys changes those keys of "
+           "the preset's parameter of that name (e.g. `{pole_mass: {points: 5}}`), a mapping with "
+           "`kind:` replaces it, and `null` drops it (e.g. `robustness: {friction: null}`: no friction "
+           "sweep; `evaluation.grid: true` takes the first two parameters left, in the order listed "
+           "here, and there is no grid when fewer than two are left).", "",
+           "| name | description | adversary | robustness parameters (evaluated range, points) |",
+           "|---|---|---|---|"]
+    for name in registry.names("environment"):
+        component = registry.get("environment", name)
+        defaults = dict(component.defaults)
+        if "task" not in defaults:  # a backend: the suite declares everything
+            out.append(f"| `{name}` | {component.description} | declared | declared |")
+            continue
+        robustness = defaults.get("robustness") or {}
+        params = "; ".join(_perturbation(n, d) for n, d in robustness.items()) or "none"
+        out.append(f"| `{name}` | {component.description} | {_adversary(defaults.get('adversary'))} "
+                   f"| {params} |")
+    out.append("")
+    return out
 
 
 def main() -> None:
