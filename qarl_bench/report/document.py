@@ -125,7 +125,7 @@ def results(ctx: ReportContext) -> Section:
         f"{c.metric} of the undiscounted evaluation return over seeds, {_ci_words(ctx)}. Sweep "
         "columns summarise each seed's mean return over every swept point (all parameters, no "
         "adversary): their mean, worst point and CVaR.", columns, rows, 3)
-    metric_names = sorted(ctx.metrics)
+    metric_names = sorted(n for n, m in ctx.metrics.items() if m.over == "seeds")
     nominal = [m for m in measures if m.key == "nominal"]
     stat_rows = []
     for env in data.environments():
@@ -139,7 +139,39 @@ def results(ctx: ReportContext) -> Section:
     stats = _table("statistics", "Nominal return: every statistic",
                    f"Nominal return over seeds by each registered statistic, {_ci_words(ctx)}.",
                    ["environment", "algorithm", "n", *metric_names], stat_rows, 3)
-    return Section("Results", (), tuple(t for t in (main, stats) if t is not None))
+    episodes = episode_statistics(ctx)
+    return Section("Results", (), tuple(t for t in (main, stats, episodes) if t is not None))
+
+
+def nominal_episode_returns(data, env: str, algorithm: str) -> np.ndarray:
+    """(n_seeds, episodes): every nominal evaluation episode's return of the finished seeds of one
+    cell, by seed; a seed with fewer episodes than another is padded with NaN."""
+    rows = [[r for row in data.rows(t, "nominal") for r in row.returns] for t in data.done(env, algorithm)]
+    out = np.full((len(rows), max((len(r) for r in rows), default=0)), np.nan)
+    for i, r in enumerate(rows):
+        out[i, :len(r)] = r
+    return out
+
+
+def episode_statistics(ctx: ReportContext) -> Table | None:
+    """One column per metric over evaluation returns (``over="returns"``), no interval."""
+    names = sorted(n for n, m in ctx.metrics.items() if m.over == "returns")
+    data, rows = ctx.data, []
+    for env in data.environments():
+        for alg in data.algorithms():
+            returns = nominal_episode_returns(data, env, alg)
+            if returns.size == 0:
+                continue
+            values = [float(ctx.metrics[name].fn(returns)) for name in names]
+            digits = decimals(*values)
+            rows.append([env, alg, str(returns.shape[0]), str(returns.shape[1]),
+                         *(_number(v, digits) for v in values)])
+    if not names:
+        return None
+    return _table("episodes", "Nominal return: per-episode statistics",
+                  "Each statistic over every nominal evaluation episode of the finished seeds "
+                  "(n seeds x episodes returns; metrics with over='returns'); no interval.",
+                  ["environment", "algorithm", "n", "episodes", *names], rows, 4)
 
 
 def robustness(ctx: ReportContext) -> Section:

@@ -64,6 +64,10 @@ def write_report(
     if cfg.metric not in metrics:
         raise UserError(f"report metric {cfg.metric!r} is not a registered metric"
                         f"{did_you_mean(cfg.metric, metrics)} (known: {', '.join(metrics)})")
+    if metrics[cfg.metric].over != "seeds":
+        over_seeds = [n for n, m in metrics.items() if m.over == "seeds"]
+        raise UserError(f"report metric {cfg.metric!r} reduces evaluation returns (over='returns'), not "
+                        f"per-seed scores; the report's statistic is one of: {', '.join(over_seeds)}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ctx = ReportContext(data, cfg, out, metrics, tuple(names), build_sections=sections,

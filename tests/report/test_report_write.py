@@ -272,3 +272,35 @@ def test_normalise_same_measure_divides_each_measure_by_the_references_own(
     filled = [c for c in sac[1:] if c != "—" and c != "-"]
     assert filled and all(c.startswith("1.00 [") for c in filled), sac
     assert "mean of the same measure" in md and "normalise: same-measure" in md
+
+
+def test_a_metric_over_returns_gets_every_nominal_episode(tmp_path, run_dir):
+    """over='returns': fn sees (n_seeds, episodes) of the finished seeds, in its own table; it is
+    neither a column of the per-seed statistics nor allowed as the report's statistic."""
+    from qarl_bench.api import MetricComponent
+    from qarl_bench.builtins import metrics, reporters
+    from qarl_bench.registry import Registry
+    from tests.report.conftest import SEEDS, nominal_returns
+
+    seen = []
+
+    def worst(returns):
+        seen.append(returns.shape)
+        return float(np.sort(returns, axis=None)[0])
+
+    reg = Registry()
+    metrics.register_metrics(registry=reg)
+    reporters.register_reporters(registry=reg)
+    reg.add_metric(MetricComponent("worst-episode", "the worst episode", worst, over="returns"))
+    write_report([run_dir], tmp_path / "out", ReportConfig(bootstrap=50, formats=("markdown",)),
+                 registry=reg)
+    md = (tmp_path / "out" / "index.md").read_text()
+    stats = md_table(md, "Nominal return: every statistic")
+    assert "worst-episode" not in stats
+    table = md_table(md, "Nominal return: per-episode statistics")
+    expected = min(min(nominal_returns("cartpole-swingup", "qarl", s)) for s in SEEDS)
+    assert md_row(table, "cartpole-swingup", "qarl") == ["cartpole-swingup", "qarl", "3", "3",
+                                                          f"{expected:.1f}"]
+    assert (2, 3) in seen and (3, 3) in seen  # rarl: one seed failed on walker, one pending on cartpole
+    with pytest.raises(UserError, match="over='returns'"):
+        write_report([run_dir], tmp_path / "b", {"metric": "worst-episode"}, registry=reg)
