@@ -23,6 +23,7 @@ _API = (
     "Curriculum", "CurriculumComponent", "CurriculumContext", "EnvFactory", "EnvSpec",
     "EnvironmentComponent", "EnvironmentDecl", "ExecutorComponent", "MetricComponent", "NoParams",
     "Params", "PerturbationDecl", "Policy", "Problems", "ReporterComponent", "TwoPlayerEnv",
+    "added_option",
 )
 _LAZY: dict[str, str] = {
     **{name: "qarl_bench.api" for name in _API},
@@ -75,6 +76,7 @@ if TYPE_CHECKING:  # pragma: no cover - for editors and type checkers
         Problems,
         ReporterComponent,
         TwoPlayerEnv,
+        added_option,
     )
     from qarl_bench.errors import SuiteError, UserError  # noqa: F401
     from qarl_bench.hookspecs import hookimpl  # noqa: F401
