@@ -241,12 +241,13 @@ def _checkpoint_roundtrip(state: dict[str, Any]) -> dict[str, Any]:
 
 def check_algorithm(component: AlgorithmComponent, params: Params | None = None,
                     setup: Setup = Setup(), registry: Registry | None = None,
-                    batch_rtol: float = 1e-5) -> None:
+                    batch_rtol: float = 0.0) -> None:
     """Every conformance check of an algorithm (see the module's docstring).
 
     ``params``: default ``tiny_params(component)``. ``registry``: where a default curriculum is found
-    (then the built-ins). ``batch_rtol``: float32 batched kernels may round differently for another
-    batch size K, so a seed alone is compared with itself in a batch to this tolerance; every other
+    (then the built-ins). ``batch_rtol``: a seed trained alone must give the numbers it gives in a
+    batch; the kit's kernels are exact whatever K is (0, the default); a plugin with batched kernels
+    of its own that round differently for another K may allow this relative tolerance. Every other
     comparison is exact."""
     check_declared(component)
     caps = component.capabilities
