@@ -29,8 +29,7 @@ def _ref(name: str) -> dict[str, str]:
 
 
 def build(registry: Registry) -> dict[str, Any]:
-    from qarl_bench.report import ReportConfig
-    from qarl_bench.run.evaluation import EvaluationConfig
+    from qarl_bench.suite.schema import EvaluationConfig, ReportConfig
 
     algorithms = {n: registry.get("algorithm", n) for n in registry.names("algorithm")}
     curricula = {n: registry.get("curriculum", n) for n in registry.names("curriculum")}
