@@ -330,7 +330,7 @@ def estimate(plan: Plan, jobs: int, cal: Calibration, seed_batch: int | None = N
              registry=None) -> Cost:
     """The plan's cost on this host with ``jobs`` worker processes, its groups formed as the driver
     forms them (each group charged as its trials alone: an upper bound)."""
-    from qarl_bench.run.driver import _by_batch
+    from qarl_bench.run.batching import _by_batch
     from qarl_bench.run.worker import group_id
 
     per_trial = {t.id: trial_seconds(t, cal, registry) for t in plan.trials}

@@ -4,20 +4,19 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, default_registry
+from qarl_bench.run.batching import _by_batch, batch_size, default_jobs  # noqa: F401 (re-exported)
 from qarl_bench.run.cost import group_parts
 from qarl_bench.run.manifest import write_manifest
 from qarl_bench.run.progress import Progress
 from qarl_bench.run.worker import GroupJob, GroupResult, group_id
 from qarl_bench.store import RunLock, Store
-from qarl_bench.suite.plan import Plan, Trial, group_trials
+from qarl_bench.suite.plan import Plan, Trial
 
-MAX_AUTO_BATCH = 8
 MAX_RETRIES = 2
 
 
@@ -34,32 +33,6 @@ class RunSummary:
         if self.interrupted:
             return 130
         return 1 if self.failed else 0
-
-
-def default_jobs() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
-def batch_size(trial: Trial, override: int | None, configurations: int = 1, jobs: int = 1,
-               seeds: int = MAX_AUTO_BATCH, registry: Registry | None = None) -> int:
-    """Seeds per process: the suite's or command line's choice; 'auto' keeps every core busy.
-
-    'auto' stacks up to 8 seeds of one configuration (faster per seed than one process each, see
-    benchmarks/), but splits them when there are fewer configurations than worker processes.
-    """
-    registry = registry or default_registry()
-    caps = registry.get("algorithm", trial.algorithm).capabilities
-    if not caps.seed_batching:
-        return 1
-    if override is not None:
-        return override
-    if trial.seed_batch != "auto":
-        return int(trial.seed_batch)
-    chunks = max(1, -(-jobs // max(1, configurations)))  # ceil(jobs / configurations)
-    return max(1, min(MAX_AUTO_BATCH, -(-seeds // chunks)))
 
 
 def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
@@ -298,18 +271,6 @@ def _checkpointed_groups(run_dir: Path, plan: Plan, todo: list[Trial]
         groups.append(sorted(ts, key=lambda t: t.seed))
         passengers |= {t.id for t in ts} - wanted
     return groups, frozenset(passengers)
-
-
-def _by_batch(trials: list[Trial], override: int | None, jobs: int,
-              registry: Registry | None = None) -> list[list[list[Trial]]]:
-    by_key: dict[str, list[Trial]] = {}
-    for t in trials:
-        by_key.setdefault(t.group_key, []).append(t)
-    by_size: dict[int, list[Trial]] = {}
-    for members in by_key.values():
-        size = batch_size(members[0], override, len(by_key), jobs, len(members), registry)
-        by_size.setdefault(size, []).extend(members)
-    return [group_trials(ts, size) for size, ts in sorted(by_size.items())]
 
 
 __all__ = ["run_plan", "RunSummary", "default_jobs", "group_id"]
