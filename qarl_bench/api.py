@@ -406,4 +406,4 @@ class ReporterComponent:
 class ExecutorComponent:
     name: str
     description: str
-    make: Callable[..., Any]  # make(jobs: int) -> Executor (see qarl_bench.run.executor)
+    make: Callable[..., Any]  # make(jobs: int, **options) -> Executor (see qarl_bench.run.executor)

@@ -53,6 +53,18 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--plain", action="store_true", help="plain progress lines even on a terminal")
     r.add_argument("--live", action="append", default=[], metavar="REPORTER",
                    help="follow the run with a live reporter, e.g. tensorboard (repeatable)")
+    ray = r.add_argument_group("the ray executor (docs/cluster.md)")
+    ray.add_argument("--address", default=None,
+                     help="join the Ray cluster at this address (default: $RAY_ADDRESS, else start a "
+                          "local one of --jobs CPUs)")
+    ray.add_argument("--ray-cpus", type=_positive_float, default=None,
+                     help="CPUs per trial group (default: its torch threads)")
+    ray.add_argument("--ray-gpus", type=_nonnegative_float, default=None,
+                     help="GPUs per trial group (default: 1 when its device is cuda, else 0)")
+    ray.add_argument("--ray-memory", type=_size, default=None,
+                     help="memory per trial group, e.g. 6GiB (default: the measured estimate)")
+    ray.add_argument("--max-retries", type=_nonnegative, default=None,
+                     help="retries of a group whose worker process or node died (default 2)")
     rep = sub.add_parser("report", help="aggregate run folders into a report")
     rep.add_argument("runs", nargs="+", metavar="RUN_DIR")
     rep.add_argument("--out", default=None, help="report folder (default reports/<name>)")
@@ -88,6 +100,56 @@ def _positive(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}")
     return value
+
+
+def _nonnegative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
+    return value
+
+
+def _number(text: str, low: float, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if not value >= low or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _number(text, 0.0, "a positive number")
+    if value == 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    return _number(text, 0.0, "a number >= 0")
+
+
+_UNITS = {"": 1, "b": 1, "k": 10**3, "kb": 10**3, "kib": 2**10, "m": 10**6, "mb": 10**6,
+          "mib": 2**20, "g": 10**9, "gb": 10**9, "gib": 2**30, "t": 10**12, "tb": 10**12, "tib": 2**40}
+
+
+def _size(text: str) -> int:
+    """A memory size: bytes, or a number with a unit (MiB, GiB, MB, GB, ...)."""
+    import re
+
+    match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([a-zA-Z]*)\s*", text)
+    unit = match.group(2).lower() if match else None
+    if match is None or unit not in _UNITS or float(match.group(1)) <= 0:
+        raise argparse.ArgumentTypeError(f"expected a memory size such as 6GiB or 4000MiB, got {text!r}")
+    return int(float(match.group(1)) * _UNITS[unit])
+
+
+RAY_FLAGS = {"address": "address", "ray_cpus": "cpus", "ray_gpus": "gpus", "ray_memory": "memory",
+             "max_retries": "max_retries"}
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -155,12 +217,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     from qarl_bench.run.driver import run_plan
     from qarl_bench.suite.resolve import resolve_file
 
+    options = {key: getattr(args, flag) for flag, key in RAY_FLAGS.items()
+               if getattr(args, flag) is not None}
+    if options and args.executor != "ray":
+        given = ", ".join("--" + flag.replace("_", "-") for flag in RAY_FLAGS
+                          if getattr(args, flag) is not None)
+        raise UserError(f"{given}: for --executor ray only (this run uses {args.executor!r})")
     plan = resolve_file(args.suite, args.profile, overrides=args.overrides)
     _warn(plan)
     out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
-                       live=False if args.plain else None, live_reporters=tuple(args.live))
+                       live=False if args.plain else None, live_reporters=tuple(args.live),
+                       executor_options=options)
     state = "interrupted" if summary.interrupted else "finished"
     print(f"{out}: {state}; {summary.executed} trial(s) executed, {summary.done} done, "
           f"{summary.failed} failed, {summary.skipped} already complete")

@@ -18,10 +18,10 @@ def _inline(jobs: int):
     return InlineExecutor()
 
 
-def _ray(jobs: int):
-    from qarl_bench.run.ray_executor import RayExecutor
+def _ray(jobs: int, **options):
+    from qarl_bench.run.ray_executor import RayExecutor, RayOptions
 
-    return RayExecutor(jobs)
+    return RayExecutor(jobs, RayOptions(**options))
 
 
 @hookimpl

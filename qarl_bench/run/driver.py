@@ -78,7 +78,9 @@ def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
 
 def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str = "local",
              rerun_failed: bool = False, seed_batch: int | None = None,
-             live: bool | None = None, live_reporters: tuple[str, ...] = ()) -> RunSummary:
+             live: bool | None = None, live_reporters: tuple[str, ...] = (),
+             executor_options: dict | None = None) -> RunSummary:
+    """Run or resume a plan into ``run_dir``; ``executor_options`` go to the executor's ``make``."""
     run_dir = Path(run_dir)
     registry = default_registry()
     executor_component = registry.find("executor", executor)
@@ -102,7 +104,7 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
         store = Store(run_dir / "results.sqlite")
         try:
             return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
-                               rerun_failed, seed_batch, live, sinks)
+                               rerun_failed, seed_batch, live, sinks, executor_options or {})
         finally:
             store.close()
             for sink in sinks:
@@ -110,7 +112,7 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
 
 
 def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, seed_batch, live,
-                sinks=()):
+                sinks=(), executor_options=None):
     write_manifest(run_dir, plan, store)
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
@@ -154,7 +156,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     summary = RunSummary(executed=len(todo), done=0, failed=failed_before, skipped=skipped)
     if not jobs_list:
         return summary
-    executor = executor_component.make(jobs)
+    executor = executor_component.make(jobs, **(executor_options or {}))
     progress = Progress(total=len(plan.trials), done=skipped - failed_before, live=live)
     for job in jobs_list:
         first = job.trials[0]

@@ -1,18 +1,60 @@
-"""The ``ray`` executor: each trial group is a Ray task; events come back through a Ray queue.
+"""The ``ray`` executor: each trial group is a Ray task with declared resources and bounded retries.
 
-Connects to the cluster named by ``RAY_ADDRESS`` (``ray.init()`` semantics), or starts a local one
-with ``--jobs`` CPUs. Workers read and write the run folder, so on a multi-machine cluster it must be
-on a shared file system. Only the driver writes the store, as with the local executor.
+``--address`` (or ``RAY_ADDRESS``) joins a running cluster; without one ``ray.init`` starts a local
+cluster of ``--jobs`` CPUs. Each group asks Ray for what it uses (``group_resources``): its torch
+threads as CPUs, a GPU when its device is ``cuda``, and memory from the measured estimate
+``group_memory``; ``--ray-cpus``, ``--ray-gpus`` and ``--ray-memory`` override them.
+
+Storage: workers train in the run folder itself (checkpoints, logs), which on a multi-node cluster
+must be one shared file system mounted at the same path everywhere. That is checked, not assumed:
+the driver writes a token file into the run folder, and a task that cannot read it fails its group at
+once with a message that says so (docs/cluster.md says why checkpoints do not travel through Ray's
+object store).
+
+Failures: a worker process or node that dies mid-group is retried by Ray up to ``max_retries`` times;
+the retry resumes from the group's last checkpoint (``run_group`` does), and the driver truncates the
+curve rows past it. After the retries the group is stored failed with the reason; the rest goes on.
+Only the driver writes the store. A task of a dead driver dies with its job (Ray ends a finished
+job's workers); until it does, it cannot reach the store, and a new driver's token makes it stop at
+its next iteration, so that only the new driver's attempt writes the group's checkpoint.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import socket
+import sys
 import traceback
+import uuid
 from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
 
 from qarl_bench.errors import UserError
 from qarl_bench.run.worker import GroupJob, GroupResult, run_group
+
+TOKEN = ".ray-driver"  # in the run folder: which driver owns it now
+DEFAULT_MAX_RETRIES = 2
+
+# From benchmarks/memory_group.py (docs/cluster.md): a worker process with torch, MuJoCo and one
+# seed's environments and networks peaks at 640-660 MiB besides its replay buffers, each further
+# seed adds 20 MiB built and about 45 MiB while training (the README's paper memory run); the
+# replay buffers count twice, because writing or loading a checkpoint holds a copy of them.
+PROCESS_MIB = 800
+SEED_MIB = 50
+REPLAY_COPIES = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class RayOptions:
+    """What the command line says about the cluster and each group's resources (None: derived)."""
+
+    address: str | None = None
+    cpus: float | None = None
+    gpus: float | None = None
+    memory: int | None = None  # bytes per group
+    max_retries: int = DEFAULT_MAX_RETRIES
 
 
 def _ray():
@@ -24,51 +66,207 @@ def _ray():
     return ray, Queue, Empty
 
 
+def replay_bytes(job: GroupJob) -> int:
+    """Bytes of the group's replay buffers when full: players x seeds x capacity x row (fp32)."""
+    from qarl_bench.registry import default_registry
+
+    registry = default_registry()
+    first = job.trials[0]
+    algorithm = registry.get("algorithm", first.algorithm)
+    size = getattr(algorithm.params.model_validate(first.params), "buffer_size", None)
+    if size is None:
+        return 0
+    horizon = first.environment.horizon or first.budget["horizon"]
+    capacity = min(size, first.budget["iterations"] * first.budget["episodes_per_phase"] * horizon)
+    spec = _spec(first, horizon)
+    obs = spec.obs_dim + 1  # the curriculum value some algorithms append to the observation
+    players = [spec.protagonist_action_dim]
+    if algorithm.capabilities.needs_adversary:
+        players.append(spec.adversary_action_dim)
+    return sum(len(job.trials) * capacity * (2 * obs + act + 3) * 4 for act in players)
+
+
+_specs: dict[str, Any] = {}
+
+
+def _spec(trial, horizon: int):
+    key = trial.environment.model_dump_json() + f"/{horizon}"
+    if key not in _specs:
+        from qarl_bench.registry import default_registry
+
+        component = default_registry().get("environment", trial.environment.component)
+        env = component.build(trial.environment, horizon)
+        _specs[key] = env.spec
+        env.close()
+    return _specs[key]
+
+
+def group_memory(job: GroupJob) -> int:
+    """The memory a group's worker process needs at its peak (bytes), from the measured figures."""
+    return int((PROCESS_MIB + SEED_MIB * (len(job.trials) - 1)) * 2**20
+               + REPLAY_COPIES * replay_bytes(job))
+
+
+def group_resources(job: GroupJob, options: RayOptions) -> dict[str, Any]:
+    """The Ray task options of one group: CPUs, GPUs, memory and retries."""
+    cuda = job.trials[0].device.startswith("cuda")
+    return {
+        "num_cpus": options.cpus if options.cpus is not None else max(1, job.threads),
+        "num_gpus": options.gpus if options.gpus is not None else (1 if cuda else 0),
+        "memory": options.memory if options.memory is not None else group_memory(job),
+        "max_retries": options.max_retries,
+        "retry_exceptions": False,  # a group's own exceptions are its result, never retried
+    }
+
+
+def _failed(job: GroupJob, reason: str) -> GroupResult:
+    return GroupResult(False, reason, [{} for _ in job.trials])
+
+
+def _run_folder_problem(run_dir: Path, token: str) -> str | None:
+    try:
+        found = (run_dir / TOKEN).read_text()
+    except OSError:
+        return (f"node {socket.gethostname()} cannot see the run folder {run_dir} (no {TOKEN} in "
+                "it): the ray executor trains in the run folder, which must be on a file system "
+                "shared by every node at the same path (docs/cluster.md)")
+    if found.split()[0] != token:
+        return f"a newer driver owns the run folder {run_dir} ({found.strip()}); this task is stale"
+    return None
+
+
+class StaleTask(RuntimeError):
+    pass
+
+
+def _group_task(job: GroupJob, events, token: str) -> GroupResult:
+    """A group on a Ray worker: check the run folder, say where it runs, train, evaluate."""
+    problem = _run_folder_problem(job.run_dir, token)
+    if problem is not None:
+        return _failed(job, problem)
+    host, pid = socket.gethostname(), os.getpid()
+    job.folder.mkdir(parents=True, exist_ok=True)
+    with open(job.folder / "log.txt", "a") as log:
+        log.write(f"ray worker on {host}, pid {pid}\n")
+    events.put(("ray-start", job.id, {"host": host, "pid": pid}))
+
+    def emit(event: tuple) -> None:
+        if event[0] == "progress" and event[2].get("phase") == "train":
+            stale = _run_folder_problem(job.run_dir, token)  # once per iteration, after its checkpoint
+            if stale is not None:
+                raise StaleTask(stale)
+        events.put(event)
+
+    return run_group(job, emit)
+
+
 class RayExecutor:
-    def __init__(self, jobs: int):
+    def __init__(self, jobs: int, options: RayOptions | None = None):
         self.jobs = max(1, jobs)
+        self.options = options or RayOptions()
         self.refs: list = []
+        self.started = False
+
+    def _connect(self, ray) -> None:
+        if ray.is_initialized():
+            return
+        address = self.options.address or os.environ.get("RAY_ADDRESS")
+        # "local": a new local cluster, never one that an earlier `ray start` left on this machine
+        kwargs: dict[str, Any] = ({"address": address} if address
+                                  else {"address": "local", "num_cpus": self.jobs})
+        try:
+            ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
+        except ConnectionError as exc:
+            raise UserError(f"cannot join the Ray cluster at {address}: {exc}") from None
+        self.started = True
 
     def run(self, jobs: list[GroupJob], on_event: Callable[[tuple], None]
             ) -> Iterator[tuple[GroupJob, GroupResult]]:
         ray, Queue, Empty = _ray()
-        if not ray.is_initialized():
-            kwargs = {} if os.environ.get("RAY_ADDRESS") else {"num_cpus": self.jobs}
-            ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
-        events = Queue()
+        jobs = [dataclasses.replace(job, run_dir=Path(job.run_dir).resolve()) for job in jobs]
+        token = uuid.uuid4().hex
+        for run_dir in {job.run_dir for job in jobs}:
+            (run_dir / TOKEN).write_text(f"{token} pid {os.getpid()} on {socket.gethostname()}\n")
+        resources = [group_resources(job, self.options) for job in jobs]
+        self._connect(ray)
+        self._warn_unfit(ray, resources)
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-        @ray.remote(num_cpus=1)
-        def work(job: GroupJob) -> GroupResult:
-            return run_group(job, lambda event: events.put(event))
-
-        pending = {work.remote(job): job for job in jobs}
+        here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=True)
+        events = Queue(actor_options={"num_cpus": 0, "scheduling_strategy": here})
+        task = ray.remote(_group_task)
+        pending = {task.options(name=f"qarl-bench-group-{job.id}", **res).remote(job, events, token): job
+                   for job, res in zip(jobs, resources, strict=True)}
         self.refs = list(pending)
+        starts: dict[str, list[str]] = {}
+
+        def forward(event: tuple) -> None:
+            if event[0] != "ray-start":
+                on_event(event)
+                return
+            where = starts.setdefault(event[1], [])
+            where.append(f"{event[2]['host']} pid {event[2]['pid']}")
+            phase = "starting" if len(where) == 1 else f"retry {len(where) - 1} on {event[2]['host']}"
+            on_event(("progress", event[1], {"phase": phase}))
 
         def drain() -> None:
             while True:
                 try:
-                    on_event(events.get_nowait())
+                    batch = events.get_nowait_batch(max(1, events.qsize()))
                 except Empty:
                     return
+                for event in batch:
+                    forward(event)
 
         try:
             while pending:
-                done, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
+                done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
                 drain()
                 for ref in done:
                     job = pending.pop(ref)
                     try:
                         result = ray.get(ref)
-                    except Exception:
-                        result = GroupResult(False, traceback.format_exc(), [{} for _ in job.trials])
+                    except Exception as exc:  # noqa: BLE001 - every way a task ends is a result
+                        result = _failed(job, self._reason(exc, starts.get(job.id, [])))
                     drain()
                     yield job, result
         finally:
-            drain()
-            events.shutdown()
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            try:
+                drain()
+            finally:
+                events.shutdown()
+                self.refs = []
+                if self.started:
+                    ray.shutdown()
+                    self.started = False
+
+    def _reason(self, exc: Exception, starts: list[str]) -> str:
+        name = type(exc).__name__
+        if name in ("WorkerCrashedError", "NodeDiedError", "OutOfMemoryError", "ObjectLostError",
+                    "OwnerDiedError", "LocalRayletDiedError"):
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else name
+            return (f"the Ray worker running this group died {len(starts)} time(s) "
+                    f"(max_retries {self.options.max_retries}; ran on {', '.join(starts) or '?'}): "
+                    f"{name}: {first}")
+        return "".join(traceback.format_exception(exc))
+
+    @staticmethod
+    def _warn_unfit(ray, resources: list[dict[str, Any]]) -> None:
+        nodes = [n.get("Resources", {}) for n in ray.nodes() if n.get("Alive")]
+        for res in resources:
+            need = {"CPU": res["num_cpus"], "GPU": res["num_gpus"], "memory": res["memory"]}
+            if not any(all(node.get(k, 0) >= v for k, v in need.items() if v) for node in nodes):
+                print(f"qarl-bench: warning: no node of the Ray cluster has {res['num_cpus']} CPU, "
+                      f"{res['num_gpus']} GPU and {res['memory'] / 2**30:.1f} GiB of memory for "
+                      "a trial group; it waits for one (an autoscaler may add it; --ray-cpus, "
+                      "--ray-gpus, --ray-memory override the request)", file=sys.stderr)
+                return
 
     def stop(self) -> None:
         ray, _, _ = _ray()
-        for ref in self.refs:
-            ray.cancel(ref, force=True)
+        if ray.is_initialized():
+            for ref in self.refs:
+                ray.cancel(ref, force=True)
         self.refs = []

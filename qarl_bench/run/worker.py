@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 import time
 import traceback
 from collections.abc import Callable
@@ -100,7 +101,8 @@ def build_agent(trials: list[Trial], threads: int = 1):
 def _save(path: Path, state: dict[str, Any]) -> None:
     import torch
 
-    tmp = path.with_suffix(".tmp")
+    # a name of its own: a stale writer (a task of a dead driver) never shares the new one's file
+    tmp = path.with_name(f"{path.name}.{socket.gethostname()}.{os.getpid()}.tmp")
     torch.save(state, tmp)
     os.replace(tmp, path)
 
@@ -157,6 +159,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     iterations = first.budget["iterations"]
     every = first.budget["checkpoint_every"]
     start, wall_offset = 0, 0.0
+    curve: list[tuple] = []  # every curve event up to the checkpoint travels with it
     state = _load(checkpoint)
     if state is not None:
         agent.load_state_dict(state["agent"])
@@ -164,6 +167,10 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         log.info("resumed from checkpoint after iteration %d", state["iteration"])
         for t in trials:
             emit(("truncate", t.id, state["iteration"]))
+        # A driver killed outright may have lost points that the checkpoint already covers.
+        curve = list(state.get("curve", []))
+        for event in curve:
+            emit(event)
     elif job.skip_training:
         raise RuntimeError("training is marked finished but its checkpoint is missing")
     t0 = time.perf_counter()
@@ -185,9 +192,11 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
             metrics = {"return/nominal": float(nominal[i]), **records[i]}
             if against is not None:
                 metrics["return/adversary"] = float(against[i])
-            emit(("curve", t.id, it, {**counters[i], "wall_s": wall}, metrics))
+            curve.append(("curve", t.id, it, {**counters[i], "wall_s": wall}, metrics))
+            emit(curve[-1])
         if (it + 1) % every == 0 or it == iterations - 1:
-            _save(checkpoint, {"agent": agent.state_dict(), "iteration": it, "wall_s": wall})
+            _save(checkpoint, {"agent": agent.state_dict(), "iteration": it, "wall_s": wall,
+                               "curve": curve})
         now = time.perf_counter()
         steps = sum(c["env_steps"] for c in counters)
         rate = (steps - last_steps) / (now - last_time) if last_steps is not None else None
