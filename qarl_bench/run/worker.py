@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import os
-import socket
 import time
 import traceback
 from collections.abc import Callable
@@ -101,8 +100,7 @@ def build_agent(trials: list[Trial], threads: int = 1):
 def _save(path: Path, state: dict[str, Any]) -> None:
     import torch
 
-    # a name of its own: a stale writer (a task of a dead driver) never shares the new one's file
-    tmp = path.with_name(f"{path.name}.{socket.gethostname()}.{os.getpid()}.tmp")
+    tmp = path.with_suffix(".tmp")
     torch.save(state, tmp)
     os.replace(tmp, path)
 
@@ -159,7 +157,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     iterations = first.budget["iterations"]
     every = first.budget["checkpoint_every"]
     start, wall_offset = 0, 0.0
-    curve: list[tuple] = []  # every curve event up to the checkpoint travels with it
+    curve: list[tuple] = []  # every curve event so far; checkpoints keep it, a resume sends it again
     state = _load(checkpoint)
     if state is not None:
         agent.load_state_dict(state["agent"])
@@ -167,8 +165,9 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         log.info("resumed from checkpoint after iteration %d", state["iteration"])
         for t in trials:
             emit(("truncate", t.id, state["iteration"]))
-        # A driver killed outright may have lost points that the checkpoint already covers.
-        curve = list(state.get("curve", []))
+        # The driver may have died before it stored what was sent before the checkpoint: send it again
+        # (checkpoints of older versions lack it, and their rows are as the driver stored them).
+        curve = [tuple(event) for event in state.get("curves", [])]
         for event in curve:
             emit(event)
     elif job.skip_training:
@@ -196,7 +195,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
             emit(curve[-1])
         if (it + 1) % every == 0 or it == iterations - 1:
             _save(checkpoint, {"agent": agent.state_dict(), "iteration": it, "wall_s": wall,
-                               "curve": curve})
+                               "curves": curve})
         now = time.perf_counter()
         steps = sum(c["env_steps"] for c in counters)
         rate = (steps - last_steps) / (now - last_time) if last_steps is not None else None
