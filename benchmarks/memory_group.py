@@ -1,6 +1,6 @@
 """Resident memory and checkpoint size of one trial group at the paper's replay size, without training.
 
-    python benchmarks/memory_group.py TASK ALGORITHM K [--suite suites/mujoco.yaml] [--profile paper]
+    python benchmarks/memory_group.py TASK ALGORITHM K [--suite suites/mujoco.yaml] [--profile NAME]
 
 Builds the group's agent exactly as a worker does (``worker.build_agent``) for K seeds of one
 configuration of the suite, then fills every replay buffer to its capacity (at the paper's budget,
@@ -43,7 +43,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("algorithm", help="an algorithm label of the suite, e.g. qarl")
     p.add_argument("k", type=int)
     p.add_argument("--suite", default=str(Path(__file__).resolve().parent.parent / "suites" / "mujoco.yaml"))
-    p.add_argument("--profile", default="paper")
+    p.add_argument("--profile", default=None,
+                   help="a profile of the suite (default none: mujoco.yaml's budget is the paper's)")
     args = p.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "disable")
     import torch
