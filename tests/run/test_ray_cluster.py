@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -89,23 +90,44 @@ def cluster():
     address = f"127.0.0.1:{port}"
     common = ["--num-cpus", "1", "--disable-usage-stats", "--node-ip-address", "127.0.0.1"]
     try:  # every fixed default port of its own, so that other Rays on the machine do not collide
-        subprocess.run([str(RAY), "start", "--head", "--port", str(port), "--temp-dir", temp_dir,
-                        "--include-dashboard", "false", "--dashboard-port", str(_free_port()),
-                        "--ray-client-server-port", str(_free_port()),
-                        "--dashboard-agent-listen-port", str(_free_port()), *common],
-                       env=env, check=True, capture_output=True, timeout=180)
-        subprocess.run([str(RAY), "start", "--address", address,
-                        "--dashboard-agent-listen-port", str(_free_port()), *common],
-                       env=env, check=True, capture_output=True, timeout=180)
+        _ray_start(["--head", "--port", str(port), "--temp-dir", temp_dir, "--include-dashboard", "false",
+                    "--dashboard-port", str(_free_port()), "--ray-client-server-port", str(_free_port()),
+                    "--dashboard-agent-listen-port", str(_free_port()), *common], env, temp_dir,
+                   cleanup=lambda: _stop(temp_dir, port))
+        _ray_start(["--address", address, "--dashboard-agent-listen-port", str(_free_port()), *common],
+                   env, temp_dir)
         yield address, env
     finally:
-        # what `ray stop` does, for this cluster only (`ray stop` ends every Ray on the machine)
-        pids = _cluster_pids(temp_dir, port)
-        _signal(pids, signal.SIGTERM)
-        with contextlib.suppress(AssertionError):
-            wait_until(lambda: not any(_alive(p) for p in pids), "the test cluster to stop", 10, 0.2)
-        _signal(pids | _cluster_pids(temp_dir, port), signal.SIGKILL)
+        _stop(temp_dir, port)
         shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def _ray_start(args: list[str], env: dict, temp_dir: str, cleanup=None, tries: int = 3) -> None:
+    """``ray start``, again if its raylet gave up on a dashboard agent that a loaded machine started
+    slowly (Ray waits a fixed 15 s for the agent's ports: ray-project/ray#65983)."""
+    for attempt in range(1, tries + 1):
+        done = subprocess.run([str(RAY), "start", *args], env=env, capture_output=True, text=True,
+                              timeout=300)
+        if done.returncode == 0:
+            return
+        crashes = [line for log in Path(temp_dir).glob("session_latest/logs/raylet*.out")
+                   for line in log.read_text(errors="replace").splitlines() if "Check failed" in line]
+        reason = crashes[-1] if crashes else (done.stderr.strip().splitlines() or ["?"])[-1]
+        if "Timed out waiting for file" not in reason or attempt == tries:
+            raise AssertionError(f"ray start {' '.join(args[:2])} failed (try {attempt}): {reason}")
+        if cleanup is not None:
+            cleanup()
+
+
+def _stop(temp_dir: str, port: int) -> None:
+    """What `ray stop` does, for this cluster only (`ray stop` ends every Ray on the machine)."""
+    pids = _cluster_pids(temp_dir, port)
+    _signal(pids, signal.SIGTERM)
+    with contextlib.suppress(AssertionError):
+        wait_until(lambda: not any(_alive(p) for p in pids), "the test cluster to stop", 10, 0.2)
+    pids |= _cluster_pids(temp_dir, port)
+    _signal(pids, signal.SIGKILL)
+    wait_until(lambda: not any(_alive(p) for p in pids), "the test cluster to be killed", 30, 0.2)
 
 
 def _signal(pids: set[int], signum: int) -> None:
@@ -120,35 +142,33 @@ def qarl(args: list[str], env: dict, cwd: Path, **kw) -> subprocess.CompletedPro
                           capture_output=True, text=True, timeout=300, **kw)
 
 
-def start(args: list[str], env: dict, cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", *args], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def content(run: Path) -> dict:
-    """What a run computed: every stored number except wall-clock times."""
+def rows(run: Path, trial_id: str) -> dict:
+    """What a run computed for one trial: every stored number except wall-clock times."""
     db = sqlite3.connect(run / "results.sqlite")
     try:
         return {
-            "trials": db.execute("SELECT id, status, error, env_steps, updates FROM trials "
-                                 "ORDER BY id").fetchall(),
-            "curves": db.execute("SELECT trial_id, iteration, env_steps, updates, metric, value "
-                                 "FROM curves ORDER BY trial_id, iteration, metric").fetchall(),
-            "evaluations": db.execute("SELECT * FROM evaluations ORDER BY trial_id, kind, point"
-                                      ).fetchall(),
+            "trial": db.execute("SELECT id, status, error, env_steps, updates FROM trials WHERE id=?",
+                                (trial_id,)).fetchall(),
+            "curves": db.execute("SELECT iteration, env_steps, updates, metric, value FROM curves "
+                                 "WHERE trial_id=? ORDER BY iteration, metric", (trial_id,)).fetchall(),
+            "evaluations": db.execute("SELECT * FROM evaluations WHERE trial_id=? ORDER BY kind, point",
+                                      (trial_id,)).fetchall(),
         }
     finally:
         db.close()
 
 
-def suite(folder: Path, iterations: int = 10, seeds: int = 1) -> Path:
-    """Tiny SAC long enough to kill mid-training; a checkpoint every 2 iterations."""
-    path = folder / "k.yaml"
+ITERATIONS, EVERY = 16, 2
+
+
+def suite(folder: Path, seeds: int) -> Path:
+    """Tiny SAC, long enough to kill mid-training; a checkpoint every EVERY iterations."""
+    path = folder / f"k{seeds}.yaml"
     path.write_text(textwrap.dedent(f"""
         name: k
         seeds: {seeds}
         seed_batch: 1
-        budget: {{iterations: {iterations}, episodes_per_phase: 1, horizon: 60, checkpoint_every: 2}}
+        budget: {{iterations: {ITERATIONS}, episodes_per_phase: 1, horizon: 60, checkpoint_every: {EVERY}}}
         environments: [cartpole-swingup]
         algorithms:
           - {{name: sac, params: {{hidden: [16, 16], batch_size: 16, learning_starts: 20,
@@ -158,130 +178,141 @@ def suite(folder: Path, iterations: int = 10, seeds: int = 1) -> Path:
     return path
 
 
-def trained(log: Path) -> list[int]:
-    """The iterations a group's log says were trained (and checkpointed if due), in order."""
-    return [int(m) for m in re.findall(r"iteration (\d+)/\d+:", log.read_text())]
+WORKER = re.compile(r"^.*ray worker on \S+, pid (\d+)$", re.M)
 
 
-def worker_pid(log: Path) -> int:
-    return int(re.findall(r"ray worker on \S+, pid (\d+)", log.read_text())[-1])
+def attempts(log: Path) -> list[dict]:
+    """A group's log cut at each Ray task that ran it: its pid, where it resumed, what it trained."""
+    parts = WORKER.split(log.read_text() if log.exists() else "")
+    found = []
+    for pid, text in zip(parts[1::2], parts[2::2], strict=True):
+        resumed = re.findall(r"resumed from checkpoint after iteration (\d+)", text)
+        found.append({"pid": int(pid), "resumed": int(resumed[0]) if resumed else None,
+                      "trained": [int(m) for m in re.findall(r"iteration (\d+)/\d+:", text)]})
+    return found
 
 
-def group_log(run: Path) -> Path:
-    return wait_until(lambda: next((run / "groups").glob("*/log.txt"), None), "a group's log")
+def trained(log: Path, attempt: int) -> list[int]:
+    """The iterations that the group's attempt number ``attempt`` (from 1) trained so far."""
+    found = attempts(log)
+    return found[attempt - 1]["trained"] if len(found) >= attempt else []
 
 
-def assert_resumed_once(log: Path, iterations: int) -> None:
-    """One resume; every iteration trained; none up to the checkpoint twice, past it at most twice."""
-    text = log.read_text()
-    resumed = [int(m) for m in re.findall(r"resumed from checkpoint after iteration (\d+)", text)]
-    assert len(resumed) == 1, text
-    checkpoint = resumed[0] + 1  # the checkpoint names the iteration's index, the log counts from 1
-    done = trained(log)
-    assert sorted(set(done)) == list(range(1, iterations + 1)), done
-    assert checkpoint >= 2 and all(done.count(it) == 1 for it in range(1, checkpoint + 1)), done
-    assert all(done.count(it) <= 2 for it in range(checkpoint + 1, iterations + 1)), done
+def running(log: Path, attempt: int) -> int | None:
+    """The pid of the group's attempt number ``attempt`` once it has trained an iteration."""
+    return attempts(log)[attempt - 1]["pid"] if trained(log, attempt) else None
+
+
+def assert_each_retry_resumed_from_the_last_checkpoint(log: Path, count: int, complete: bool) -> None:
+    """``count`` attempts; each later one starts right after the last checkpoint that the earlier ones
+    wrote (the log counts iterations from 1, a checkpoint names the iteration's index), so none
+    trains an iteration a checkpoint already holds; if ``complete``, together they trained all."""
+    found = attempts(log)
+    assert len(found) == count, found
+    assert found[0]["resumed"] is None and found[0]["trained"][:1] == [1], found
+    for i, attempt in enumerate(found[1:], 1):
+        last = max((it for a in found[:i] for it in a["trained"] if it % EVERY == 0), default=0)
+        if attempt["resumed"] is None:
+            assert last == 0, found
+            start = 1
+        else:
+            start = attempt["resumed"] + 2
+            assert start - 1 >= last and (start - 1) % EVERY == 0, found
+        assert attempt["trained"] == list(range(start, start + len(attempt["trained"]))), found
+    if complete:
+        assert set().union(*(a["trained"] for a in found)) == set(range(1, ITERATIONS + 1)), found
 
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The kill tests' suite run without interruption by the inline executor."""
+    """Seed 0 of the kill test's suite, run without interruption by the inline executor."""
     from qarl_bench.run.driver import run_plan
     from qarl_bench.suite.resolve import resolve_file
 
     folder = tmp_path_factory.mktemp("reference")
-    run = folder / "run"
-    assert run_plan(resolve_file(suite(folder)), run, executor="inline", live=False).exit_code == 0
-    return content(run)
+    plan = resolve_file(suite(folder, seeds=1))
+    assert run_plan(plan, folder / "run", executor="inline", live=False).exit_code == 0
+    return plan.trials[0].id, rows(folder / "run", plan.trials[0].id)
+
+
+class Killer(threading.Thread):
+    """Kills, from a thread, the Ray task running a group once its attempt has trained an iteration."""
+
+    def __init__(self, targets: list[tuple[Path, int]]):
+        super().__init__(daemon=True)
+        self.targets, self.killed, self.error = list(targets), [], None
+
+    def run(self) -> None:
+        deadline = time.monotonic() + 400
+        try:
+            while self.targets:
+                assert time.monotonic() < deadline, f"never saw {self.targets} running"
+                for target in list(self.targets):
+                    pid = running(*target)
+                    if pid is not None:
+                        os.kill(pid, signal.SIGKILL)
+                        self.killed.append(pid)
+                        self.targets.remove(target)
+                time.sleep(0.05)
+        except BaseException as exc:  # noqa: BLE001 - the test thread raises it
+            self.error = exc
 
 
 @pytest.mark.slow
-def test_smoke_profile_on_the_cluster_stores_what_the_local_executor_stores(cluster, tmp_path):
+@pytest.mark.timeout(1800)  # its waits end it sooner; a loaded machine may take minutes per process
+def test_killed_driver_and_killed_workers_on_a_two_node_cluster(cluster, reference, tmp_path, capsys,
+                                                                monkeypatch):
+    """Two groups side by side, one per node. The driver is killed mid-training and the same command
+    run again; in that run one group's task is killed once (retried from its checkpoint: the result
+    equals an uninterrupted inline run) and the other's twice (--max-retries 1 spent: stored failed,
+    the rest finishes); a third run executes nothing."""
+    from qarl_bench.cli import main
+    from qarl_bench.run.worker import GroupJob
+    from qarl_bench.suite.resolve import resolve_file
+
     address, env = cluster
-    smoke = ["run", str(ROOT / "suites" / "mujoco.yaml"), "--profile", "smoke", "--jobs", "2", "--plain"]
-    local = start([*smoke, "--out", str(tmp_path / "local")], env, tmp_path)  # side by side
+    path, run = suite(tmp_path, seeds=2), tmp_path / "run"
+    trials = sorted(resolve_file(path).trials, key=lambda t: t.seed)
+    trial_id, expected = reference
+    assert trials[0].id == trial_id  # seed 0 is the same trial whatever the number of seeds
+    a, b = (run / "groups" / GroupJob([t], run).id / "log.txt" for t in trials)
+    command = ["run", str(path), "--out", str(run), "--executor", "ray", "--address", address,
+               "--max-retries", "1", "--plain"]
+
+    driver = subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", *command], cwd=tmp_path, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        ray = qarl([*smoke, "--out", str(tmp_path / "ray"), "--executor", "ray", "--address", address],
-                   env, tmp_path)
-        _, local_err = local.communicate(timeout=300)
+        wait_until(lambda: 3 in trained(a, 1) and 3 in trained(b, 1),
+                   "both groups to train iteration 3", timeout=400)
     finally:
-        local.kill()
-    assert local.returncode == 0, local_err
-    assert ray.returncode == 0, ray.stderr
-    assert "4 trial(s) executed, 4 done" in ray.stdout
-    assert content(tmp_path / "ray") == content(tmp_path / "local")
+        driver.kill()  # SIGKILL: the driver has no chance to clean up
+        _, err = driver.communicate(timeout=60)
+    assert driver.returncode == -signal.SIGKILL, err
+    # the dead driver's tasks die with its Ray job: they cannot go on writing the groups' checkpoints
+    first = [attempts(log)[0]["pid"] for log in (a, b)]
+    wait_until(lambda: not any(_alive(pid) for pid in first), "the dead driver's tasks to end", 120)
 
-
-@pytest.mark.slow
-def test_killed_worker_is_retried_from_its_checkpoint(cluster, reference, tmp_path):
-    address, env = cluster
-    s = suite(tmp_path)
-    run = tmp_path / "run"
-    proc = start(["run", str(s), "--out", str(run), "--executor", "ray", "--address", address,
-                  "--plain"], env, tmp_path)
-    try:
-        log = group_log(run)
-        wait_until(lambda: 3 in trained(log), "iteration 3 of the group")
-        pid = worker_pid(log)
-        os.kill(pid, signal.SIGKILL)
-        out, err = proc.communicate(timeout=240)
-    finally:
-        proc.kill()
-    assert proc.returncode == 0, err
-    assert "1 trial(s) executed, 1 done" in out
-    assert len(re.findall(r"ray worker on", log.read_text())) == 2  # the first attempt and one retry
-    assert worker_pid(log) != pid
-    assert_resumed_once(log, 10)
-    assert content(run) == reference
-
-
-@pytest.mark.slow
-def test_killed_driver_then_the_same_command_completes(cluster, reference, tmp_path):
-    address, env = cluster
-    s = suite(tmp_path)
-    run = tmp_path / "run"
-    command = ["run", str(s), "--out", str(run), "--executor", "ray", "--address", address, "--plain"]
-    proc = start(command, env, tmp_path)
-    try:
-        log = group_log(run)
-        wait_until(lambda: 3 in trained(log), "iteration 3 of the group")
-        pid = worker_pid(log)
-    finally:
-        proc.kill()  # SIGKILL: the driver has no chance to clean up
-        proc.communicate(timeout=60)
-    # the dead driver's task dies with its Ray job: it cannot go on writing the group's checkpoint
-    wait_until(lambda: not _alive(pid), "the dead driver's task to end", timeout=120)
-    again = qarl(command, env, tmp_path)
-    assert again.returncode == 0, again.stderr
-    assert "1 trial(s) executed, 1 done" in again.stdout
-    assert_resumed_once(log, 10)
-    assert content(run) == reference
-    last = qarl(command, env, tmp_path)
-    assert last.returncode == 0, last.stderr
-    assert "0 trial(s) executed" in last.stdout and "1 already complete" in last.stdout
-
-
-@pytest.mark.slow
-def test_retries_spent_store_the_group_failed_and_the_rest_finishes(cluster, tmp_path):
-    address, env = cluster
-    s = suite(tmp_path, seeds=2)
-    run = tmp_path / "run"
-    proc = start(["run", str(s), "--out", str(run), "--executor", "ray", "--address", address,
-                  "--max-retries", "0", "--plain"], env, tmp_path)
-    try:
-        log = group_log(run)
-        wait_until(lambda: 3 in trained(log), "iteration 3 of a group")
-        os.kill(worker_pid(log), signal.SIGKILL)
-        out, err = proc.communicate(timeout=240)
-    finally:
-        proc.kill()
-    assert proc.returncode == 1, err
+    for key in ("RAY_USAGE_STATS_ENABLED", "RAY_AUTH_MODE"):
+        monkeypatch.setenv(key, env[key])
+    killer = Killer([(a, 2), (b, 2), (b, 3)])
+    killer.start()
+    capsys.readouterr()
+    code = main(command)  # the same command again, in this process
+    killer.join(timeout=10)
+    out = capsys.readouterr().out
+    assert killer.error is None, killer.error
+    assert len(killer.killed) == 3
+    assert code == 1, out
     assert "2 trial(s) executed, 1 done, 1 failed" in out
-    db = sqlite3.connect(run / "results.sqlite")
-    statuses = dict(db.execute("SELECT status, error FROM trials").fetchall())
-    db.close()
-    assert set(statuses) == {"done", "failed"}
-    assert "the Ray worker running this group died 1 time(s) (max_retries 0" in statuses["failed"]
+    assert_each_retry_resumed_from_the_last_checkpoint(a, 3, complete=True)
+    assert_each_retry_resumed_from_the_last_checkpoint(b, 3, complete=False)
+    assert rows(run, trial_id) == expected
+    failed = rows(run, trials[1].id)["trial"][0]
+    assert failed[1] == "failed" and "the Ray worker running this group died 2 time(s)" in failed[2]
+    assert "max_retries 1" in failed[2]
+
+    assert main(command) == 1  # the failed trial stays failed until --rerun-failed
+    assert "0 trial(s) executed, 0 done, 1 failed, 2 already complete" in capsys.readouterr().out
 
 
 def test_a_worker_that_cannot_see_the_run_folder_fails_at_once(tmp_path):
@@ -303,16 +334,23 @@ def test_each_group_asks_for_what_it_uses(tmp_path):
     from qarl_bench.run.worker import GroupJob
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(ROOT / "suites" / "mujoco.yaml", "paper")
-    pick = [t for t in plan.trials if t.env_id == "cheetah-run" and t.algorithm_label == "qarl"]
-    job = GroupJob(pick[:5], tmp_path)
+    paper = tmp_path / "paper.yaml"  # the paper profile's budget, one of its groups
+    paper.write_text(textwrap.dedent("""
+        name: paper
+        seeds: 5
+        budget: {iterations: 200, episodes_per_phase: 5, horizon: 500, checkpoint_every: 5}
+        environments: [cheetah-run]
+        algorithms: [qarl]
+    """))
+    pick = resolve_file(paper).trials
+    job = GroupJob(pick, tmp_path)
     # cheetah-run: 17 observations (+1 curriculum value), 6 protagonist and 6 adversary actions;
     # 500,000 transitions per player and seed at the paper's budget
     assert replay_bytes(job) == 5 * 500_000 * 4 * ((2 * 18 + 6 + 3) + (2 * 18 + 6 + 3))
     res = group_resources(job, RayOptions())
     assert res["num_cpus"] == 1 and res["num_gpus"] == 0 and res["max_retries"] == 2
     assert res["memory"] == group_memory(job) > 2 * replay_bytes(job)
-    cuda = GroupJob([dataclasses.replace(t, device="cuda") for t in pick[:5]], tmp_path, threads=4)
+    cuda = GroupJob([dataclasses.replace(t, device="cuda") for t in pick], tmp_path, threads=4)
     assert group_resources(cuda, RayOptions())["num_gpus"] == 1
     assert group_resources(cuda, RayOptions())["num_cpus"] == 4
     forced = group_resources(cuda, RayOptions(cpus=2, gpus=0.5, memory=2**30, max_retries=5))
