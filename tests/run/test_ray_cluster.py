@@ -102,21 +102,51 @@ def cluster():
         shutil.rmtree(temp_dir, ignore_errors=True)
 
 
+AGENTS = ("dashboard/agent.py", "runtime_env/agent/main.py")
+
+
 def _ray_start(args: list[str], env: dict, temp_dir: str, cleanup=None, tries: int = 3) -> None:
-    """``ray start``, again if its raylet gave up on a dashboard agent that a loaded machine started
-    slowly (Ray waits a fixed 15 s for the agent's ports: ray-project/ray#65983)."""
+    """``ray start``; its raylet gives up on a node agent that has not started within a fixed 15 s
+    (ray-project/ray#65983), so on a loaded machine the agents get a higher priority while they start
+    (when this process may give it), and a start that failed that way is tried again."""
     for attempt in range(1, tries + 1):
-        done = subprocess.run([str(RAY), "start", *args], env=env, capture_output=True, text=True,
-                              timeout=300)
-        if done.returncode == 0:
+        start = subprocess.Popen([str(RAY), "start", *args], env=env, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+        boosted: set[int] = set()
+        while start.poll() is None:
+            boosted |= _boost_agents(temp_dir, boosted)
+            time.sleep(0.05)
+        _, err = start.communicate(timeout=300)
+        if start.returncode == 0:
             return
         crashes = [line for log in Path(temp_dir).glob("session_latest/logs/raylet*.out")
                    for line in log.read_text(errors="replace").splitlines() if "Check failed" in line]
-        reason = crashes[-1] if crashes else (done.stderr.strip().splitlines() or ["?"])[-1]
+        reason = crashes[-1] if crashes else (err.strip().splitlines() or ["?"])[-1]
         if "Timed out waiting for file" not in reason or attempt == tries:
             raise AssertionError(f"ray start {' '.join(args[:2])} failed (try {attempt}): {reason}")
         if cleanup is not None:
             cleanup()
+
+
+def _boost_agents(temp_dir: str, done: set[int]) -> set[int]:
+    """Raise the priority of this cluster's starting agents, and of nothing else: a raylet's children,
+    the workers that train, would inherit it (root only; the agents idle once started)."""
+    if os.geteuid() != 0:
+        return set()
+    found = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit() or int(proc.name) in done:
+            continue
+        try:
+            cmdline = (proc / "cmdline").read_bytes()
+            script = cmdline.split(b"\0")[:3]  # python3 -u AGENT ...: never the raylet that names it
+            if temp_dir.encode() in cmdline and any(arg.endswith(a.encode()) for arg in script
+                                                    for a in AGENTS):
+                os.setpriority(os.PRIO_PROCESS, int(proc.name), -10)
+                found.add(int(proc.name))
+        except OSError:
+            continue
+    return found
 
 
 def _stop(temp_dir: str, port: int) -> None:
