@@ -57,13 +57,15 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
              rerun_failed: bool = False, seed_batch: int | None = None,
              live: bool | None = None, live_reporters: tuple[str, ...] = (),
              timeout: float | None = None, max_retries: int = MAX_RETRIES,
-             registry: Registry | None = None, calibration=None) -> RunSummary:
+             registry: Registry | None = None, calibration=None,
+             executor_options: dict | None = None) -> RunSummary:
     """Run (or resume) a plan into ``run_dir``.
 
     ``timeout`` (seconds per group attempt) overrides the suite's ``budget.timeout``; a worker that dies
     is replaced and its group retried from its last checkpoint ``max_retries`` times. ``registry``
     (default: the process-wide one) names the components the plan uses. ``calibration``: this host's
-    (``qarl_bench.run.cost``), for an ETA that starts from the plan's estimate.
+    (``qarl_bench.run.cost``), for an ETA that starts from the plan's estimate. ``executor_options``
+    go to the executor's ``make`` (the ray executor's address and resources).
     """
     run_dir = Path(run_dir)
     registry = registry or default_registry()
@@ -90,7 +92,7 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
             try:
                 return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
                                    rerun_failed, seed_batch, live, sinks, timeout, max_retries,
-                                   registry, calibration)
+                                   registry, calibration, executor_options or {})
             finally:
                 store.close()
                 for sink in sinks:
@@ -113,7 +115,8 @@ def _remove_temporaries(run_dir: Path) -> None:
 
 
 def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, seed_batch, live,
-                sinks=(), timeout=None, max_retries=MAX_RETRIES, registry=None, calibration=None):
+                sinks=(), timeout=None, max_retries=MAX_RETRIES, registry=None, calibration=None,
+                executor_options=None):
     write_manifest(run_dir, plan, store)
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
@@ -161,7 +164,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     summary = RunSummary(executed=len(todo), done=0, failed=failed_before, skipped=skipped)
     if not jobs_list:
         return summary
-    executor = executor_component.make(jobs)
+    executor = executor_component.make(jobs, **(executor_options or {}))
     progress = Progress(total=len(plan.trials), done=skipped - failed_before, live=live, jobs=jobs)
     for job in jobs_list:
         first = job.trials[0]
