@@ -290,7 +290,7 @@ class Killer(threading.Thread):
 
 @pytest.mark.slow
 @pytest.mark.skipif(os.environ.get("QARL_BENCH_CLUSTER_TESTS") != "1",
-                    reason="starts a two-node Ray cluster (minutes): QARL_BENCH_CLUSTER_TESTS=1 or tox -e cluster")
+                    reason="starts a two-node Ray cluster (minutes): tox -e cluster")
 @pytest.mark.timeout(1800)  # its waits end it sooner; a loaded machine may take minutes per process
 def test_killed_driver_and_killed_workers_on_a_two_node_cluster(cluster, reference, tmp_path, capsys,
                                                                 monkeypatch):
