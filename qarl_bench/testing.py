@@ -230,13 +230,14 @@ def _actions(agent, obs_dim: int, deterministic: bool) -> list[np.ndarray]:
 
 
 def _checkpoint_roundtrip(state: dict[str, Any]) -> dict[str, Any]:
-    """The worker's serialisation: torch.save, then torch.load(map_location="cpu")."""
+    """The worker's serialisation: torch.save, then torch.load(map_location="cpu", weights_only=True)
+    (a checkpoint holding anything but tensors, numbers, strings and containers is refused)."""
     import torch
 
     buffer = io.BytesIO()
     torch.save({"agent": state}, buffer)
     buffer.seek(0)
-    return torch.load(buffer, map_location="cpu", weights_only=False)["agent"]
+    return torch.load(buffer, map_location="cpu", weights_only=True)["agent"]
 
 
 def check_algorithm(component: AlgorithmComponent, params: Params | None = None,
