@@ -21,7 +21,7 @@ SCHEMA = """
 CREATE TABLE IF NOT EXISTS trials (
   id TEXT PRIMARY KEY, suite TEXT, profile TEXT, environment TEXT, algorithm TEXT, curriculum TEXT,
   seed INTEGER, config TEXT, status TEXT, error TEXT, started REAL, finished REAL,
-  env_steps INTEGER, updates INTEGER, wall_s REAL);
+  env_steps INTEGER, updates INTEGER, wall_s REAL, cpu_s REAL);
 CREATE TABLE IF NOT EXISTS curves (
   trial_id TEXT, iteration INTEGER, env_steps INTEGER, updates INTEGER, wall_s REAL, metric TEXT,
   value REAL, PRIMARY KEY (trial_id, iteration, metric));
@@ -100,6 +100,19 @@ def _create_atomically(path: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
+# Columns added after stores were written: an older store gains them (NULL: not recorded) when a run
+# opens it for writing; readers treat a missing column as not recorded.
+ADDED_COLUMNS = {"trials": (("cpu_s", "REAL"),)}
+
+
+def _add_columns(db: sqlite3.Connection) -> None:
+    for table, columns in ADDED_COLUMNS.items():
+        have = {r[1] for r in db.execute(f"PRAGMA table_info({table})")}
+        for name, kind in columns:
+            if name not in have:
+                db.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
+
+
 class Store:
     def __init__(self, path: Path, readonly: bool = False):
         self.path = Path(path)
@@ -139,6 +152,7 @@ class Store:
             self.db.execute("PRAGMA synchronous=NORMAL")
             with self.db:
                 self.db.executescript(SCHEMA)  # a store of an older version gains new tables
+                _add_columns(self.db)
         self.db.row_factory = sqlite3.Row
         self.db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()  # garbage fails here
 
@@ -182,17 +196,22 @@ class Store:
     def mark_running(self, trial_ids: Iterable[str]) -> None:
         with self.db:
             for tid in trial_ids:
-                self.db.execute(
-                    "UPDATE trials SET status='running', error=NULL, started=COALESCE(started, ?)"
-                    " WHERE id=?", (time.time(), tid))
+                self.db.execute("UPDATE trials SET status='running', error=NULL WHERE id=?", (tid,))
+
+    def mark_started(self, trial_ids: Iterable[str]) -> None:
+        """When a worker begins the trials' group (queued groups wait; a resume keeps the first)."""
+        with self.db:
+            for tid in trial_ids:
+                self.db.execute("UPDATE trials SET started=COALESCE(started, ?) WHERE id=?",
+                                (time.time(), tid))
 
     def finish(self, trial_id: str, ok: bool, error: str | None, counters: dict[str, Any]) -> None:
         with self.db:
             self.db.execute(
-                "UPDATE trials SET status=?, error=?, finished=?, env_steps=?, updates=?, wall_s=?"
-                " WHERE id=?",
+                "UPDATE trials SET status=?, error=?, finished=?, env_steps=?, updates=?, wall_s=?,"
+                " cpu_s=? WHERE id=?",
                 ("done" if ok else "failed", error, time.time(), counters.get("env_steps"),
-                 counters.get("updates"), counters.get("wall_s"), trial_id))
+                 counters.get("updates"), counters.get("wall_s"), counters.get("cpu_s"), trial_id))
 
     def reset_interrupted(self) -> int:
         """Trials left 'running' by a run that died are pending again (they resume from checkpoints)."""

@@ -27,6 +27,7 @@ class Table:
     caption: str
     columns: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
+    label_columns: int = 1  # the leading columns that name a row (the rest hold values)
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,7 @@ class Section:
     text: tuple[str, ...] = ()
     tables: tuple[Table, ...] = ()
     figure_groups: tuple[str, ...] = ()  # keys of ReportContext.figures, rendered only when shown
+    warnings: tuple[str, ...] = ()  # shown boxed, above the text
 
 
 @dataclass

@@ -33,8 +33,12 @@ class TrialRecord:
     error: str | None
     env_steps: int | None
     updates: int | None
-    wall_s: float | None
+    wall_s: float | None  # the group's wall time, training and evaluation (older stores: training)
     run: str
+    started: float | None = None  # Unix time the trial's group first started
+    finished: float | None = None
+    cpu_s: float | None = None  # the group's CPU seconds (None in stores older than the column)
+    config: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def done(self) -> bool:
@@ -74,6 +78,7 @@ class ReportData:
     evaluations: dict[str, list[EvalRecord]]  # trial id -> its rows, in kind then point order
     curves: dict[str, list[CurvePoint]]  # trial id -> its points, by metric then iteration
     reference: str = "sac"
+    train_wall: dict[str, float] = field(default_factory=dict)  # trial id -> last curve point's wall s
     _groups: dict[tuple[str, str], list[TrialRecord]] = field(default_factory=dict, repr=False)
     _by_kind: dict[tuple[str, str], list[EvalRecord]] = field(default_factory=dict, repr=False)
     _grids: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict,
@@ -184,6 +189,11 @@ def _meta_value(text: str | None) -> Any:
         return text
 
 
+def _config(text: str | None) -> dict[str, Any]:
+    value = _meta_value(text)
+    return value if isinstance(value, dict) else {}
+
+
 def _run_name(run_dir: Path) -> str:
     path = Path(run_dir)
     return path.parent.name if path.is_file() else path.resolve().name
@@ -194,7 +204,7 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
     copy, else the first one."""
     if not run_dirs:
         raise UserError("no run folder given")
-    runs, trials, evaluations, curves = [], {}, {}, {}
+    runs, trials, evaluations, curves, train_wall = [], {}, {}, {}, {}
     for run_dir in run_dirs:
         path = _store_path(run_dir)
         name = _run_name(path)
@@ -218,12 +228,14 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
                 environment=r["environment"] or "", algorithm=r["algorithm"] or "",
                 curriculum=r["curriculum"] or "", seed=int(r["seed"]), status=r["status"] or "",
                 error=r["error"], env_steps=r["env_steps"], updates=r["updates"],
-                wall_s=r["wall_s"], run=name)
+                wall_s=r["wall_s"], run=name, started=r["started"], finished=r["finished"],
+                cpu_s=r.get("cpu_s"), config=_config(r["config"]))
             known = trials.get(rec.id)
             if known is None or (not known.done and rec.done):
                 trials[rec.id] = rec
                 evaluations.pop(rec.id, None)  # rows of an earlier, unfinished copy
                 curves.pop(rec.id, None)
+                train_wall.pop(rec.id, None)
                 fresh.add(rec.id)
         for r in e_rows:
             if r["trial_id"] not in fresh:
@@ -236,6 +248,8 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
                 return_std=float(r["return_std"]) if r["return_std"] is not None else np.nan,
                 episodes=int(r["episodes"] or 0)))
         for r in c_rows:
+            if r["trial_id"] in fresh and r["wall_s"] is not None:
+                train_wall[r["trial_id"]] = max(train_wall.get(r["trial_id"], 0.0), float(r["wall_s"]))
             if r["trial_id"] in fresh and r["value"] is not None:
                 curves.setdefault(r["trial_id"], []).append(CurvePoint(
                     r["trial_id"], int(r["iteration"]), r["env_steps"], r["metric"],
@@ -246,4 +260,4 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
     for points in curves.values():
         points.sort(key=lambda p: (p.metric, p.iteration))
     ordered = sorted(trials.values(), key=lambda t: (t.environment, t.algorithm, t.seed, t.id))
-    return ReportData(runs, ordered, evaluations, curves, reference)
+    return ReportData(runs, ordered, evaluations, curves, reference, train_wall)

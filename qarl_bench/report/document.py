@@ -6,11 +6,13 @@ seeds. Failed or missing trials are listed, and left out of every statistic (nev
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 
 import numpy as np
 
 from qarl_bench.report import aggregate
+from qarl_bench.report.about import about, seeds_per_cell
 from qarl_bench.report.context import ReportContext, Section, Table
 from qarl_bench.report.measures import (
     Measure,
@@ -21,6 +23,8 @@ from qarl_bench.report.measures import (
 )
 
 DASH = "–"
+TOO_FEW = "too few seeds for an interval"
+WEAK = "†"  # beside a best-response return that exceeds the nominal one
 
 
 def decimals(*values: float) -> int:
@@ -29,17 +33,49 @@ def decimals(*values: float) -> int:
     return 1 if largest == 0 else int(np.clip(3 - np.floor(np.log10(largest)), 0, 6))
 
 
-def fmt(iv: aggregate.Interval, digits: int | None = None, n: int | None = None) -> str:
-    """'123.4 [110.1, 134.5]', with '(n=3)' when it rests on fewer seeds than its row says.
+def fmt(iv: aggregate.Interval, digits: int | None = None, n: int | None = None,
+        too_few: bool = False) -> str:
+    """'123.4 [110.1, 134.5]', with '(n=3)' when it rests on fewer seeds than its row says;
+    ``too_few``: the estimate alone, '123.4 (too few seeds for an interval)'.
 
     ``digits`` None: about four significant digits (returns range from 1e-3 to 1e3 across tasks).
     """
     if iv.n == 0 or not np.isfinite(iv.estimate):
         return DASH
+    if too_few:
+        digits = decimals(iv.estimate) if digits is None else digits
+        seeds = "" if n is None or iv.n == n else f"n={iv.n}, "
+        return f"{iv.estimate:.{digits}f} ({seeds}{TOO_FEW})"
     if digits is None:
         digits = decimals(iv.estimate, iv.low, iv.high)
     text = f"{iv.estimate:.{digits}f} [{iv.low:.{digits}f}, {iv.high:.{digits}f}]"
     return text if n is None or iv.n == n else f"{text} (n={iv.n})"
+
+
+def too_few(ctx: ReportContext, iv: aggregate.Interval, sides: int = 1) -> bool:
+    """Whether an interval rests on fewer seeds per environment (and side) than the report's
+    ``interval_min_seeds``: its bootstrap would only span the seeds' extremes."""
+    per_task = iv.n / max(1, iv.n_tasks) / sides
+    return iv.n > 0 and per_task < ctx.config.interval_min_seeds
+
+
+def weak_best_responses(ctx: ReportContext, env: str, algorithm: str) -> int:
+    """Finished seeds whose best-response return exceeds their nominal return."""
+    data = ctx.data
+    return sum(1 for t in data.done(env, algorithm)
+               if data.point_score(t, "best_response") > data.point_score(t, "nominal"))
+
+
+def dash_note(rows: list[list[str]], columns: list[str], reasons: dict[str, str], first: int,
+              who: int) -> str:
+    """' – marks no value: <column>: <row names> (<why>); ...' for every value column with an empty
+    cell, naming each row by its cell ``who`` (e.g. the algorithm); '' when no cell is empty."""
+    parts = []
+    for i, column in enumerate(columns[first:], start=first):
+        names = sorted({r[who] for r in rows if r[i] == DASH})
+        if names:
+            parts.append(f"{column}: {', '.join(names)} ({reasons.get(column, 'not measured')})")
+    return f" {DASH} marks no value: {'; '.join(parts)}." if parts else ""
 
 
 def _number(x: float | None, digits: int = 0) -> str:
@@ -60,7 +96,11 @@ def _cells(ctx: ReportContext, env: str, algorithm: str, measures: list[Measure]
         scores = ctx.data.matrix(algorithm, [env], m.score)
         iv = ctx.interval(scores, ctx.metrics[metric].fn, metric, scope, env, algorithm, m.key)
         any_value |= iv.n > 0
-        cells.append(fmt(iv, n=n))
+        cell = fmt(iv, n=n, too_few=too_few(ctx, iv))
+        weak = weak_best_responses(ctx, env, algorithm) if m.key == "best_response" else 0
+        if weak and cell != DASH:
+            cell += f" {WEAK} {weak} of {iv.n} above nominal"
+        cells.append(cell)
     return cells, any_value
 
 
@@ -71,15 +111,41 @@ def _drop_empty_columns(columns: list[str], rows: list[list[str]], first: int) -
     return (tuple(columns[i] for i in keep), tuple(tuple(r[i] for i in keep) for r in rows))
 
 
-def _table(key, title, caption, columns, rows, first) -> Table | None:
+def _table(key, title, caption, columns, rows, first, reasons=None, who=0) -> Table | None:
     kept = _drop_empty_columns(columns, rows, first)
-    return None if kept is None else Table(key, title, caption, *kept)
+    if kept is None:
+        return None
+    columns, rows = kept
+    if reasons is not None:
+        caption += dash_note([list(r) for r in rows], list(columns), reasons, first, who)
+    return Table(key, title, caption, columns, rows, first)
 
 
 def _ci_words(ctx: ReportContext) -> str:
     c = ctx.config
     return (f"{c.confidence:.0%} stratified-bootstrap confidence intervals ({c.bootstrap} "
-            f"resamples of the seeds, seed {c.bootstrap_seed})")
+            f"resamples of the seeds, seed {c.bootstrap_seed}) where a cell has at least "
+            f"{c.interval_min_seeds} seeds per environment; below that the estimate alone, marked "
+            f"'{TOO_FEW}'")
+
+
+def iqm_is_mean(ctx: ReportContext) -> bool:
+    """IQM trims a quarter of the seeds from each end, rounded down: nothing below 4 seeds."""
+    counts = seeds_per_cell(ctx)
+    return ctx.config.metric == "iqm" and bool(counts) and max(counts) < 4
+
+
+def _iqm_words(ctx: ReportContext) -> str:
+    if not iqm_is_mean(ctx):
+        return ""
+    return (f" With at most {max(seeds_per_cell(ctx))} seeds per cell the IQM trims nothing "
+            "(it drops a quarter of the seeds from each end, rounded down): here it equals the mean.")
+
+
+def _weak_words() -> str:
+    return (f" {WEAK} k of n above nominal: in k seeds the best-response return exceeds the nominal "
+            "one; a best response should be the worst case the protagonist meets, so there it was "
+            "too weak to count as one (train it longer: evaluation.best_response.steps).")
 
 
 def overview(ctx: ReportContext) -> Section:
@@ -95,11 +161,13 @@ def overview(ctx: ReportContext) -> Section:
                      str(count["done"]), str(count["failed"]), str(other)))
     runs = Table("runs", "Runs", "Run stores combined in this report.",
                  ("run", "suite", "profile", "trials", "done", "failed", "pending or running"),
-                 tuple(rows))
+                 tuple(rows), 3)
     text = (
-        f"Statistic over seeds: {c.metric}, the {ctx.metrics[c.metric].description}.",
+        f"Statistic over seeds: {c.metric}, the {ctx.metrics[c.metric].description}."
+        + _iqm_words(ctx),
         f"Intervals: {_ci_words(ctx)}. Every row states n, its number of finished seeds; a cell "
         "resting on fewer says so.",
+        f"{DASH} in a table: no value, the caption says why.",
         "Only finished trials count: failed, pending or interrupted trials are missing (listed "
         "below), never scored as zero.",
         f"Reference algorithm: {c.reference}. CVaR level: {c.cvar:g} (the mean of the worst "
@@ -120,11 +188,13 @@ def results(ctx: ReportContext) -> Section:
                 continue
             cells, _ = _cells(ctx, env, alg, measures, "main")
             rows.append([env, alg, str(n), *cells])
+    weak = any(WEAK in cell for r in rows for cell in r)
     main = _table(
         "results", "Returns per environment and algorithm",
         f"{c.metric} of the undiscounted evaluation return over seeds, {_ci_words(ctx)}. Sweep "
         "columns summarise each seed's mean return over every swept point (all parameters, no "
-        "adversary): their mean, worst point and CVaR.", columns, rows, 3)
+        "adversary): their mean, worst point and CVaR." + (_weak_words() if weak else ""),
+        columns, rows, 3, {m.label: m.absent for m in measures}, who=1)
     metric_names = sorted(n for n, m in ctx.metrics.items() if m.over == "seeds")
     nominal = [m for m in measures if m.key == "nominal"]
     stat_rows = []
@@ -137,8 +207,8 @@ def results(ctx: ReportContext) -> Section:
                      for name in metric_names]
             stat_rows.append([env, alg, str(n), *cells])
     stats = _table("statistics", "Nominal return: every statistic",
-                   f"Nominal return over seeds by each registered statistic, {_ci_words(ctx)}.",
-                   ["environment", "algorithm", "n", *metric_names], stat_rows, 3)
+                   f"Nominal return over seeds by each registered statistic, {_ci_words(ctx)}."
+                   + _iqm_words(ctx), ["environment", "algorithm", "n", *metric_names], stat_rows, 3)
     episodes = episode_statistics(ctx)
     return Section("Results", (), tuple(t for t in (main, stats, episodes) if t is not None))
 
@@ -198,12 +268,13 @@ def robustness(ctx: ReportContext) -> Section:
         f"Each parameter swept alone, no adversary: per seed the mean, worst point, CVaR and the "
         f"area under the sweep divided by the parameter range (trapezoid rule); {c.metric} over "
         f"seeds with {_ci_words(ctx)}.", ["environment", "parameter", "algorithm", "n", *labels],
-        sweep_rows, 4)
+        sweep_rows, 4, {}, who=2)
     grid = _table(
         "grid", "Robustness grid",
         f"The 2-D grid of two parameters, no adversary: per seed the mean, worst cell, CVaR over "
         f"cells and the volume divided by the area of the ranges; {c.metric} over seeds with "
-        f"{_ci_words(ctx)}.", ["environment", "grid", "algorithm", "n", *labels], grid_rows, 4)
+        f"{_ci_words(ctx)}.", ["environment", "grid", "algorithm", "n", *labels], grid_rows, 4, {},
+        who=2)
     tables = tuple(t for t in (sweep, grid) if t is not None)
     return Section("Robustness", (), tables, ("sweeps", "grids"))
 
@@ -231,7 +302,8 @@ def comparison(ctx: ReportContext) -> Section:
             for m in measures:
                 iv = ctx.improvement(data.matrix(alg, tasks, m.score),
                                      data.matrix(ref, tasks, m.score), alg, scope, m.key)
-                cells.append(DASH if iv.n == 0 else f"{fmt(iv, 2)} ({iv.n_tasks} env)")
+                cells.append(DASH if iv.n == 0 else
+                             f"{fmt(iv, 2, too_few=too_few(ctx, iv, 2))} ({iv.n_tasks} env)")
             if any(x != DASH for x in cells):
                 rows.append([alg, scope, *cells])
     poi = _table(
@@ -239,7 +311,8 @@ def comparison(ctx: ReportContext) -> Section:
         f"P(X > Y) + 0.5 P(X = Y) for a seed X of the algorithm and a seed Y of {ref}, per "
         f"environment, averaged over environments ('all'); {_ci_words(ctx)} (both sides "
         "resampled). 0.5 means no difference.",
-        ["algorithm", "environment", *(m.label for m in measures)], rows, 2)
+        ["algorithm", "environment", *(m.label for m in measures)], rows, 2,
+        {m.label: f"{m.absent} for it or for {ref}" for m in measures}, who=0)
     # Normalised: every measure divided by the reference's mean nominal return per environment, or
     # (normalise: same-measure) by the reference's mean of that measure.
     nominal = data.matrix(ref, envs, measures[0].score)
@@ -252,7 +325,8 @@ def comparison(ctx: ReportContext) -> Section:
             scores = aggregate.normalise({alg: data.matrix(alg, envs, m.score)},
                                          references[m.key])[alg]
             iv = ctx.interval(scores, ctx.metric, "normalised", alg, m.key)
-            cells.append(DASH if iv.n == 0 else f"{fmt(iv, 2)} ({iv.n_tasks} env, n={iv.n})")
+            cells.append(DASH if iv.n == 0 else
+                         f"{fmt(iv, 2, too_few=too_few(ctx, iv))} ({iv.n_tasks} env, n={iv.n})")
         norm_rows.append([alg, *cells])
     divisor = (f"{ref}'s mean of the same measure in its environment (normalise: same-measure)"
                if same else f"{ref}'s mean nominal return in its environment")
@@ -260,9 +334,28 @@ def comparison(ctx: ReportContext) -> Section:
         "normalised", f"Scores normalised to {ref}",
         f"Each score divided by {divisor}, then {c.metric} "
         f"over all (seed, environment) scores pooled, {_ci_words(ctx)} within each environment. "
-        "n counts the scores.", ["algorithm", *(m.label for m in measures)], norm_rows, 1)
+        "n counts the scores.", ["algorithm", *(m.label for m in measures)], norm_rows, 1,
+        {m.label: m.absent for m in measures}, who=0)
     tables = tuple(t for t in (poi, norm) if t is not None)
     return Section(f"Comparison with {ref}", (), tables, ("aggregate",))
+
+
+def _utc(t: float | None) -> str:
+    return DASH if t is None else time.strftime("%Y-%m-%d %H:%M", time.gmtime(t))
+
+
+def _mean(values: list[float | None], digits: int = 0) -> str:
+    present = [v for v in values if v is not None]
+    return _number(float(np.mean(present)) if present else None, digits)
+
+
+def _evaluation_s(ctx: ReportContext, t) -> float | None:
+    """Wall seconds after the last training iteration. Only stores that record CPU time record
+    wall time through the evaluation (older ones stop at the last iteration: unknown)."""
+    train = ctx.data.train_wall.get(t.id)
+    if t.cpu_s is None or t.wall_s is None or train is None:
+        return None
+    return max(0.0, t.wall_s - train)
 
 
 def training(ctx: ReportContext) -> Section:
@@ -274,17 +367,28 @@ def training(ctx: ReportContext) -> Section:
             if not trials:
                 continue
             done = data.done(env, alg)
-            steps = [t.env_steps for t in done if t.env_steps is not None]
-            updates = [t.updates for t in done if t.updates is not None]
-            wall = [t.wall_s for t in done if t.wall_s is not None]
+            starts = [t.started for t in trials if t.started is not None]
             rows.append((env, alg, str(len(done)), str(len(trials) - len(done)),
                          " ".join(str(t.seed) for t in done) or DASH,
-                         _number(np.mean(steps) if steps else None),
-                         _number(np.mean(updates) if updates else None),
-                         _number(np.mean(wall) if wall else None, 1)))
-    table = Table("trials", "Trials", "Finished and missing trials per cell, and their mean cost.",
-                  ("environment", "algorithm", "done", "missing", "seeds done", "env steps",
-                   "updates", "wall s"), tuple(rows))
+                         _mean([t.env_steps for t in done]), _mean([t.updates for t in done]),
+                         _mean([t.wall_s for t in done], 1),
+                         _mean([_evaluation_s(ctx, t) for t in done], 1),
+                         _mean([t.cpu_s for t in done], 1), _utc(min(starts) if starts else None)))
+    columns = ("environment", "algorithm", "done", "missing", "seeds done", "env steps", "updates",
+               "wall s", "of which evaluation s", "CPU s", "started (UTC)")
+    caption = (
+        "Finished and missing trials per cell, and their mean cost per finished trial: env steps "
+        "of every training phase (an adversary's phases count too) and gradient updates (both "
+        "players'); wall and CPU seconds of the process that trained and then evaluated it, "
+        "evaluation and best-response training included (seeds trained together in one process "
+        "share its time: each shows its group's); the evaluation's part of the wall time; when "
+        "the cell's first trial started.")
+    caption += dash_note([list(r) for r in rows], list(columns), {
+        "seeds done": "no finished trial",
+        "of which evaluation s": "not recorded: a store from before evaluation was timed",
+        "CPU s": "not recorded: a store from before CPU time was",
+        "started (UTC)": "not started"}, 4, 1)
+    table = Table("trials", "Trials", caption, columns, tuple(rows), 2)
     return Section("Training", (), (table,), ("curves", "curriculum"))
 
 
@@ -300,10 +404,10 @@ def missing(ctx: ReportContext) -> Section:
     table = Table("missing", "Failed or missing trials",
                   "Trials that did not finish. They are left out of every statistic above.",
                   ("environment", "algorithm", "seed", "status", "trial", "run", "error"),
-                  tuple(rows))
+                  tuple(rows), 2)
     return Section("Failed or missing trials", (), (table,))
 
 
 def sections(ctx: ReportContext) -> list[Section]:
-    return [overview(ctx), results(ctx), robustness(ctx), comparison(ctx), training(ctx),
+    return [about(ctx), overview(ctx), results(ctx), robustness(ctx), comparison(ctx), training(ctx),
             missing(ctx)]

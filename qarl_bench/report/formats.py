@@ -58,6 +58,8 @@ def write_markdown(ctx: ReportContext) -> list[str]:
         if section is _videos_before(ctx):
             lines += videos.markdown(ctx.videos)
         lines += [f"## {section.title}", ""]
+        for warning in section.warnings:
+            lines += [f"> **Warning.** {warning}", ""]
         for paragraph in section.text:
             lines += [paragraph, ""]
         for table in section.tables:
@@ -92,6 +94,7 @@ tr:hover td { background: #fafaf0; }
 figure { margin: 1em 0 2em; } figure img { max-width: 100%; }
 figcaption { font-size: 0.86em; color: #444; max-width: 60em; }
 nav ul { columns: 2; }
+.warning { border: 2px solid #c60; background: #fff4e5; padding: 0.6em 1em; margin: 1em 0; }
 """
 
 
@@ -111,6 +114,7 @@ def html_table(table: Table) -> str:
 def _html_section(ctx: ReportContext, section: Section) -> list[str]:
     e = html.escape
     parts = [f'<section id="{_anchor(section.title)}"><h2>{e(section.title)}</h2>']
+    parts += [f'<div class="warning"><b>Warning.</b> {e(w)}</div>' for w in section.warnings]
     parts += [f"<p>{e(p)}</p>" for p in section.text]
     parts += [html_table(t) for t in section.tables]
     for fig in ctx.section_figures(section):
@@ -173,18 +177,38 @@ def write_csv(ctx: ReportContext) -> list[str]:
 
 _LATEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
           "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-          "–": "--"}
+          "–": "--", "†": r"\textdagger{}", "<": r"\textless{}", ">": r"\textgreater{}", "×": r"$\times$"}
 
 
 def latex_escape(text: str) -> str:
     return "".join(_LATEX.get(ch, ch) for ch in text)
 
 
+def _fits(table: Table, char_pt: float, text_pt: float = 345.0, sep_pt: float = 4.0) -> bool:
+    """Whether the table's narrowest layout fits the text width at ``char_pt`` points per character:
+    the naming columns at their longest cell, the value columns (tabularx gives them one width) at
+    the longest word of any."""
+    def longest(i: int, words: bool) -> int:
+        cells = [table.columns[i], *(r[i] for r in table.rows)]
+        return max(len(w) for c in cells for w in (c.split() if words else [c]) or [""])
+
+    labels = sum(longest(i, False) for i in range(table.label_columns))
+    value_columns = range(table.label_columns, len(table.columns))
+    values = len(value_columns) * max((longest(i, True) for i in value_columns), default=0)
+    return (labels + values) * char_pt + sep_pt * len(table.columns) <= text_pt
+
+
 def latex_table(table: Table) -> str:
-    lines = [r"\begin{table}[htbp]", r"\centering", r"\small",
+    """One booktabs table as wide as the text: the naming columns at their width, the value
+    columns (tabularx X) sharing the rest and wrapping, so that any number of them fits."""
+    values = len(table.columns) - table.label_columns
+    # \hspace{0pt}: the first word of a narrow cell may hyphenate too
+    spec = "l" * table.label_columns + r">{\raggedright\arraybackslash\hspace{0pt}}X" * values
+    size = r"\scriptsize" if _fits(table, 4.0) else r"\tiny"
+    lines = [r"\begin{table*}[htbp]", r"\centering", size, r"\setlength{\tabcolsep}{2pt}",
              rf"\caption{{{latex_escape(table.title)}. {latex_escape(table.caption)}}}",
              rf"\label{{tab:{table.key}}}",
-             r"\begin{tabular}{" + "l" * len(table.columns) + "}", r"\toprule",
+             r"\begin{tabularx}{\textwidth}{" + spec + "}", r"\toprule",
              " & ".join(latex_escape(c) for c in table.columns) + r" \\", r"\midrule"]
     previous = None
     for row in table.rows:
@@ -192,12 +216,17 @@ def latex_table(table: Table) -> str:
             lines.append(r"\midrule")  # a rule between environments (or runs, algorithms)
         previous = row[0]
         lines.append(" & ".join(latex_escape(c) for c in row) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
+    lines += [r"\bottomrule", r"\end{tabularx}", r"\end{table*}", ""]
     return "\n".join(lines)
 
 
+LATEX_PACKAGES = ("booktabs", "tabularx", "array")
+
+
 def write_latex(ctx: ReportContext) -> list[str]:
-    head = [f"% {_title(ctx)}: summary tables. Needs \\usepackage{{booktabs}}.", ""]
+    needs = ", ".join(LATEX_PACKAGES)
+    head = [f"% {_title(ctx)}: summary tables. Needs \\usepackage{{{needs}}}; each table spans the",
+            "% text width (table*: both columns of a two-column page).", ""]
     body = [latex_table(t) for t in ctx.tables()]
     return [_write(ctx.out / "summary.tex", "\n".join(head + body))]
 

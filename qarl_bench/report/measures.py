@@ -16,6 +16,7 @@ class Measure:
     key: str
     label: str
     score: Callable[[TrialRecord], float]
+    absent: str = "not measured"  # why a cell of it can be empty ("–")
 
 
 def main_measures(data: ReportData, alpha: float) -> list[Measure]:
@@ -30,13 +31,17 @@ def main_measures(data: ReportData, alpha: float) -> list[Measure]:
 
         return score
 
+    sweep = "no sweep evaluated"
     return [
-        Measure("nominal", "nominal", lambda t: data.point_score(t, "nominal")),
-        Measure("adversary", "vs adversary", lambda t: data.point_score(t, "adversary")),
-        Measure("best_response", "vs best response", lambda t: data.point_score(t, "best_response")),
-        Measure("sweep_mean", "sweep mean", summary("mean")),
-        Measure("sweep_worst", "sweep worst", summary("worst")),
-        Measure("sweep_cvar", f"sweep CVaR({alpha:g})", summary("cvar")),
+        Measure("nominal", "nominal", lambda t: data.point_score(t, "nominal"),
+                "no nominal evaluation (evaluation.nominal: false)"),
+        Measure("adversary", "vs adversary", lambda t: data.point_score(t, "adversary"),
+                "no trained adversary to evaluate against"),
+        Measure("best_response", "vs best response", lambda t: data.point_score(t, "best_response"),
+                "no best response trained (evaluation.best_response not set)"),
+        Measure("sweep_mean", "sweep mean", summary("mean"), sweep),
+        Measure("sweep_worst", "sweep worst", summary("worst"), sweep),
+        Measure("sweep_cvar", f"sweep CVaR({alpha:g})", summary("cvar"), sweep),
     ]
 
 
@@ -75,4 +80,5 @@ def comparison_measures(data: ReportData, alpha: float) -> list[Measure]:
     main = {m.key: m for m in main_measures(data, alpha)}
     grid = {m.key: m for m in grid_measures(data, alpha)}
     return [main["nominal"], main["adversary"], main["best_response"], main["sweep_mean"],
-            main["sweep_cvar"], Measure("grid_mean", "grid mean", grid["mean"].score)]
+            main["sweep_cvar"],
+            Measure("grid_mean", "grid mean", grid["mean"].score, "no grid evaluated")]

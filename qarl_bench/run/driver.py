@@ -171,6 +171,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
                            first.budget["iterations"], cost)
 
     by_id = {t.id: t for t in plan.trials}
+    by_group = {job.id: job for job in jobs_list}
 
     def on_event(event: tuple) -> None:
         try:
@@ -196,6 +197,8 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
         elif kind == "eval":
             store.add_evaluation(event[1], event[2])
         elif kind == "progress":
+            if event[2].get("phase") == "starting" and event[1] in by_group:
+                store.mark_started([t.id for t in by_group[event[1]].trials])
             progress.update(event[1], event[2])
         elif kind == "log":
             progress.note(event[1], event[2])

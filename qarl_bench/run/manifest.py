@@ -42,6 +42,32 @@ def git_commit(where: Path) -> str | None:
     return commit + ("-dirty" if dirty else "")
 
 
+def profile_budgets(suite_file: Path) -> dict[str, dict[str, Any]]:
+    """Every profile's seeds and budget as the suite file writes them ("default": the base suite), so
+    that a report can say how far its run is from the suite's other profiles (e.g. ``paper``)."""
+    import yaml
+
+    try:
+        raw = yaml.safe_load(Path(suite_file).read_text())
+    except (OSError, yaml.YAMLError):
+        return {}
+    if not isinstance(raw, dict):
+        return {}
+
+    def entry(body: dict[str, Any], base: dict[str, Any] | None = None) -> dict[str, Any]:
+        base = base or {}
+        budget = body.get("budget") if isinstance(body.get("budget"), dict) else {}
+        return {"seeds": body.get("seeds", base.get("seeds")),
+                "budget": {**base.get("budget", {}), **budget}}
+
+    out = {"default": entry(raw)}
+    profiles = raw.get("profiles")
+    for name, body in (profiles.items() if isinstance(profiles, dict) else ()):
+        if isinstance(body, dict):
+            out[str(name)] = entry(body, out["default"])
+    return out
+
+
 def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
     """Write (or update) manifest.json; the first run's start time is kept across resumes."""
     path = run_dir / "manifest.json"
@@ -60,6 +86,7 @@ def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
         "overrides": list(getattr(plan, "overrides", ())),
         "resolved_suite": plan.resolved,
         "trials": [t.id for t in plan.trials],
+        "profile_budgets": profile_budgets(Path(plan.file)),
         "versions": versions(),
         "git_commit": git_commit(Path(qarl_bench.__file__).resolve().parent),
         "host": {"name": socket.gethostname(), "platform": platform.platform(),

@@ -282,12 +282,13 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     checkpoint = job.folder / "checkpoint.pt"
     iterations = first.budget["iterations"]
     every = first.budget["checkpoint_every"]
-    start, wall_offset = 0, 0.0
+    start, wall_offset, cpu_offset = 0, 0.0, 0.0
     sent: list[tuple] = []  # every curve and digest event so far: checkpoints keep them, a resume resends
     state = _load(checkpoint)
     if state is not None:
         agent.load_state_dict(state["agent"])
         start, wall_offset = state["iteration"] + 1, state["wall_s"]
+        cpu_offset = state.get("cpu_s", 0.0)  # checkpoints before CPU time was kept: from here on
         log.info("resumed from checkpoint after iteration %d", state["iteration"])
         for t in trials:
             emit(("truncate", t.id, state["iteration"]))
@@ -298,7 +299,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
             emit(event)
     elif job.skip_training:
         raise RuntimeError("training is marked finished but its checkpoint is missing")
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     curve_envs = [make_env() for _ in trials]
     curve_episodes = cfg.curve_episodes if cfg is not None else 2
     deterministic = cfg.deterministic if cfg is not None else True
@@ -327,7 +328,8 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
                 sent.append(event)
                 emit(event)
         if state is not None and job.stop_after is None:
-            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "rows": sent})
+            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "rows": sent,
+                               "cpu_s": cpu_offset + time.process_time() - cpu0})
         now = time.perf_counter()
         steps = sum(c["env_steps"] for c in counters)
         rate = (steps - last_steps) / (now - last_time) if last_steps is not None else None
@@ -338,7 +340,6 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
                  ", ".join(f"{k_}={v:.4g}" for k_, v in sorted(records[0].items())))
     for env in curve_envs:
         env.close()
-    train_wall = wall_offset + time.perf_counter() - t0
     evaluated: list[set[tuple[str, int]]] = [set() for _ in trials]
     if evaluation is not None and cfg is not None and job.stop_after is None:
         emit(("progress", job.id, {"phase": "evaluate"}))
@@ -349,9 +350,12 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
             emit(("eval", trials[index].id, row))
             evaluated[index].add((row.kind, row.point))
         evaluated = [points | skip for points in evaluated]
-    counters = agent.counters()
     rows = [{"iterations": iterations, "evaluations": sorted(points)} for points in evaluated]
-    return GroupResult(True, None, [{**c, "wall_s": train_wall} for c in counters], rows=rows)
+    # The group's whole cost, evaluation and best-response training included (the curves keep the
+    # training's wall time per iteration).
+    cost = {"wall_s": wall_offset + time.perf_counter() - t0,
+            "cpu_s": cpu_offset + time.process_time() - cpu0}
+    return GroupResult(True, None, [{**c, **cost} for c in agent.counters()], rows=rows)
 
 
 def _best_response_trainer(trials: list[Trial], cfg):

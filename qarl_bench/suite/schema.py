@@ -255,6 +255,11 @@ class ReportConfig(Params):
         description="learning-curve and sweep bands are bootstrap CIs of the mean from this many "
         "seeds on, the min-max over seeds below it",
     )
+    interval_min_seeds: PositiveInt = added_option(
+        5, "table cells show a bootstrap confidence interval from this many seeds per environment "
+        "on; below it the estimate alone, marked 'too few seeds for an interval' (a bootstrap of 3 "
+        "seeds only spans their minimum and maximum)"
+    )
     dpi: PositiveInt = Field(100, le=1200, description="resolution of the figures")
     videos: bool = added_option(
         False, "film each finished trial's final protagonist, nominal and against its own adversary "

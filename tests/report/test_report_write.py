@@ -16,7 +16,7 @@ from qarl_bench.errors import UserError
 from qarl_bench.report import ReportConfig, write_report
 from qarl_bench.report.formats import latex_escape
 
-FAST = ReportConfig(bootstrap=100)
+FAST = ReportConfig(bootstrap=100, interval_min_seeds=2)  # the fixture's 3 seeds get intervals
 REQUIRED = ["suite", "profile", "environment", "algorithm", "curriculum", "seed", "trial_id",
             "evaluation", "parameter_1", "value_1", "parameter_2", "value_2", "return_mean",
             "return_std", "episodes"]
@@ -157,8 +157,9 @@ def test_html_is_one_self_contained_page(report):
 def test_latex_tables(report):
     out, _ = report
     tex = (out / "summary.tex").read_text()
-    assert tex.count(r"\begin{table}") == tex.count(r"\end{table}") >= 5
-    assert tex.count(r"\toprule") == tex.count(r"\bottomrule") == tex.count(r"\begin{table}")
+    assert tex.count(r"\begin{table*}") == tex.count(r"\end{table*}") >= 5
+    assert tex.count(r"\toprule") == tex.count(r"\bottomrule") == tex.count(r"\begin{table*}")
+    assert tex.count(r"\begin{tabularx}{\textwidth}") == tex.count(r"\begin{table*}")
     assert r"cart\_mass" in tex and "cart_mass" not in tex.replace(r"cart\_mass", "")
     assert latex_escape("a_b & 50% {x}") == r"a\_b \& 50\% \{x\}"
 
@@ -242,7 +243,7 @@ def test_a_store_written_by_the_run_store_module(tmp_path, registry):
                                            (1.0 + t.seed, 3.0 + t.seed)))
         store.finish(t.id, True, None, {"env_steps": 10, "updates": 3, "wall_s": 1.0})
     store.close()
-    cfg = ReportConfig(bootstrap=20, formats=("markdown", "csv"))
+    cfg = ReportConfig(bootstrap=20, interval_min_seeds=2, formats=("markdown", "csv"))
     write_report([tmp_path / "run"], tmp_path / "out", cfg, registry=registry)
     md = (tmp_path / "out" / "index.md").read_text()
     assert md_row(md, "cartpole-swingup", "sac")[3].startswith("2.500 [")  # mean of 2.0 and 3.0
@@ -264,8 +265,9 @@ def test_numbers_keep_their_significant_digits():
 def test_normalise_same_measure_divides_each_measure_by_the_references_own(
         shared_run_dir, registry, tmp_path):
     """Every measure of the reference itself scores about 1, and the caption says which scale."""
-    write_report([shared_run_dir], tmp_path, ReportConfig(bootstrap=100, normalise="same-measure",
-                                                          formats=("markdown",)), registry=registry)
+    cfg = ReportConfig(bootstrap=100, normalise="same-measure", interval_min_seeds=2,
+                       formats=("markdown",))
+    write_report([shared_run_dir], tmp_path, cfg, registry=registry)
     md = (tmp_path / "index.md").read_text()
     table = md_table(md, "Scores normalised to sac")
     sac = md_row(table, "sac")
