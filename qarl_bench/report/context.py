@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +37,7 @@ class Figure:
     title: str
     caption: str
     png: bytes
+    mpl: Any = field(default=None, compare=False, repr=False)  # the matplotlib Figure (tests read it)
 
 
 @dataclass(frozen=True)

@@ -14,10 +14,13 @@ import warnings
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure as MplFigure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from qarl_bench.report import aggregate
 from qarl_bench.report.context import Figure, ReportContext
 from qarl_bench.report.measures import comparison_measures
+from qarl_bench.report.nominal import axis_label, nominal_values
 
 STYLE = {
     "font.family": "DejaVu Sans",  # bundled with matplotlib: the same glyphs on every machine
@@ -31,8 +34,19 @@ STYLE = {
     "image.cmap": "viridis",
     "svg.hashsalt": "qarl-bench",
 }
-CURVE_METRICS = ("return/nominal", "return/adversary")
-CURRICULUM_METRICS = ("curriculum/mean", "force/budget")
+RETURN = "return (undiscounted, per episode)"
+X_AXES = {"iteration": "training iteration",
+          "env_steps": "environment steps (every training phase)"}
+# (metric, panel title, y label)
+CURVE_PANELS = (("return/nominal", "no adversary", RETURN),
+                ("return/adversary", "against its current adversary", RETURN))
+CURRICULUM_PANELS = (
+    ("curriculum/mean", "the curriculum's mean value",
+     "temperature or force fraction"),
+    ("force/budget", "force budget", "fraction of the force bound"),
+)
+CURVE_METRICS = tuple(m for m, _, _ in CURVE_PANELS)
+CURRICULUM_METRICS = tuple(m for m, _, _ in CURRICULUM_PANELS)
 # The teachers' update attempts, cumulative counts: marked on the curriculum's mean where they rose.
 ATTEMPT_MARKERS = (("curriculum/accepted", "accepted", dict(marker="^", s=22)),
                    ("curriculum/rejected", "rejected", dict(marker="x", s=26)),
@@ -47,6 +61,20 @@ def _png(fig: MplFigure, dpi: int) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
     return buf.getvalue()
+
+
+def _figure(name: str, title: str, caption: str, fig: MplFigure, dpi: int) -> Figure:
+    return Figure(name, title, caption, _png(fig, dpi), fig)
+
+
+def _legend(fig: MplFigure, handles: list) -> None:
+    """One legend for the whole figure, below the panels: never over the data."""
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 6))
+
+
+def _line_handles(colours: dict[str, tuple], names) -> list[Line2D]:
+    return [Line2D([], [], color=colours[a], linewidth=1.4, label=a) for a in names]
 
 
 def _colours(ctx: ReportContext) -> dict[str, tuple]:
@@ -108,52 +136,63 @@ def _curve_matrix(ctx, env, alg, metric):
     return np.array(iterations), x, values
 
 
-def _lines_figure(ctx, env, metrics, key, x_label, use_steps, title, caption_head, decorate=None,
-                  caption_tail=None):
-    """One panel per metric, one line per algorithm; ``decorate(ax, metric, alg, iterations, centre,
-    colour)`` may draw more on a panel, ``caption_tail()`` (called after drawing) ends the caption."""
+def _lines_figure(ctx, env, panels, key, x_axes, share_y, title, caption_head, decorate=None,
+                  caption_tail=None, extra_handles=()):
+    """One panel per (metric, title, y label) with data, one row per x axis (iteration, env steps),
+    one line per algorithm. ``share_y``: every panel on one y range (they show one quantity).
+    ``decorate(ax, metric, alg, iterations, centre, colour)`` may draw more on an iteration panel;
+    ``caption_tail()`` (called after drawing) ends the caption."""
     colours = _colours(ctx)
     cells = {}
-    for metric in metrics:
+    for metric, _, _ in panels:
         for alg in ctx.data.algorithms():
             found = _curve_matrix(ctx, env, alg, metric)
             if found is not None:
                 cells[(metric, alg)] = found
-    shown = [m for m in metrics if any(k[0] == m for k in cells)]
+    shown = [p for p in panels if any(k[0] == p[0] for k in cells)]
     if not shown:
         return None
     counts = {alg: len(ctx.data.done(env, alg)) for alg in ctx.data.algorithms()
               if any(k[1] == alg for k in cells)}
     bootstrap = min(counts.values()) >= ctx.config.band_min_seeds
-    fig = MplFigure(figsize=(4.2 * len(shown), 3.2), layout="constrained")
-    axes = fig.subplots(1, len(shown), squeeze=False)[0]
-    for ax, metric in zip(axes, shown, strict=True):
-        for alg in counts:
-            if (metric, alg) not in cells:
-                continue
-            iterations, steps, values = cells[(metric, alg)]
-            x = steps if use_steps and np.isfinite(steps).all() else iterations
-            centre, low, high = band(ctx, values, bootstrap, key, env, metric, alg)
-            ax.plot(x, centre, color=colours[alg], label=alg, linewidth=1.4)
-            ax.fill_between(x, low, high, color=colours[alg], alpha=0.2, linewidth=0)
-            if decorate is not None:
-                decorate(ax, metric, alg, iterations, centre, colours[alg])
-        ax.set_title(metric)
-        ax.set_xlabel(x_label)
-        ax.legend(loc="best")
+    fig = MplFigure(figsize=(3.7 * len(shown) + 0.3, 2.6 * len(x_axes) + 0.9), layout="constrained")
+    grid = fig.subplots(len(x_axes), len(shown), squeeze=False, sharey=bool(share_y))
+    for row, axis in enumerate(x_axes):
+        for ax, (metric, panel_title, y_label) in zip(grid[row], shown, strict=True):
+            for alg in counts:
+                if (metric, alg) not in cells:
+                    continue
+                iterations, steps, values = cells[(metric, alg)]
+                x = steps if axis == "env_steps" and np.isfinite(steps).all() else iterations
+                centre, low, high = band(ctx, values, bootstrap, key, env, metric, alg)
+                ax.plot(x, centre, color=colours[alg], linewidth=1.4)
+                ax.fill_between(x, low, high, color=colours[alg], alpha=0.2, linewidth=0)
+                if decorate is not None and axis == "iteration":
+                    decorate(ax, metric, alg, iterations, centre, colours[alg])
+            ax.set_title(panel_title)
+            ax.set_xlabel(X_AXES[axis])
+            ax.set_ylabel(y_label)
+            if axis == "iteration":
+                ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.tick_params(labelleft=True)
+    _legend(fig, _line_handles(colours, counts) + list(extra_handles))
     fig.suptitle(f"{title}: {env}")
+    rows = (" Top row against the training iteration, bottom row against the environment steps of "
+            "every training phase (an adversary's phases count too, so an algorithm that trains one "
+            "takes more steps per iteration)." if len(x_axes) > 1 else "")
+    same = " Panels share one y range." if share_y and len(shown) > 1 else ""
     caption = f"{caption_head} in {env}: mean over seeds; {_band_words(ctx, bootstrap)}; " \
-              f"{_seeds_words(counts)}." + (caption_tail() if caption_tail is not None else "")
-    return Figure(file_name(key, env), f"{title}: {env}", caption, _png(fig, ctx.config.dpi))
+              f"{_seeds_words(counts)}.{rows}{same}" + (caption_tail() if caption_tail else "")
+    return _figure(file_name(key, env), f"{title}: {env}", caption, fig, ctx.config.dpi)
 
 
 def curves(ctx: ReportContext) -> list[Figure]:
     out = []
     for env in ctx.data.environments():
-        f = _lines_figure(ctx, env, CURVE_METRICS, "curves", "environment steps", True,
+        f = _lines_figure(ctx, env, CURVE_PANELS, "curves", ("iteration", "env_steps"), True,
                           "Learning curves",
-                          "Evaluation return during training (return/nominal: no adversary; "
-                          "return/adversary: against the current adversary)")
+                          "Evaluation return during training, with no adversary and against the "
+                          "trial's current adversary")
         if f is not None:
             out.append(f)
     return out
@@ -196,18 +235,52 @@ def curriculum(ctx: ReportContext) -> list[Figure]:
                     "seed made one: ^ accepted, x rejected, o not tried (the return was below xi); "
                     f"over all seeds: {words}.")
 
-        f = _lines_figure(ctx, env, CURRICULUM_METRICS, "curriculum", "iteration", False,
+        marks = [Line2D([], [], color="grey", linestyle="none", label=word,
+                        marker=style["marker"], markerfacecolor="none" if "facecolors" in style
+                        else "grey") for _, word, style in ATTEMPT_MARKERS
+                 if any(attempt_events(ctx, env, alg, event) for alg in ctx.data.algorithms()
+                        for event, w, _ in ATTEMPT_MARKERS if w == word)]
+        f = _lines_figure(ctx, env, CURRICULUM_PANELS, "curriculum", ("iteration",), False,
                           "Curriculum progress",
-                          "The curriculum's mean value (temperature) or force budget per iteration",
-                          decorate=decorate, caption_tail=tail)
+                          "Per iteration, the curriculum's mean value (QARL: the adversary's "
+                          "temperature; Force-Curriculum: the force as a fraction of its bound) "
+                          "and the force budget (a fraction of the force bound)",
+                          decorate=decorate, caption_tail=tail, extra_handles=marks)
         if f is not None:
             out.append(f)
     return out
 
 
+def _env_config(ctx: ReportContext, env: str) -> dict:
+    """The stored config of one finished trial of the environment (its declaration is the same in
+    every trial of a run)."""
+    for alg in ctx.data.algorithms():
+        for t in ctx.data.done(env, alg):
+            if t.config.get("environment"):
+                return t.config
+    return {}
+
+
+def _nominals(ctx: ReportContext, env: str) -> dict[str, float | None]:
+    cache = ctx._cache.setdefault("nominal", {})
+    if env not in cache:
+        cache[env] = nominal_values(_env_config(ctx, env))
+    return cache[env]
+
+
+def _nominal_words(parameters: list[str], nominal: dict[str, float | None]) -> str:
+    known = [f"{p} {nominal[p]:.4g}" for p in parameters if nominal.get(p) is not None]
+    unknown = [p for p in parameters if nominal.get(p) is None]
+    words = f" Dashed line: the nominal value ({', '.join(known)})." if known else ""
+    if unknown:
+        words += f" Nominal value of {', '.join(unknown)} not known here: not marked."
+    return words
+
+
 def sweeps(ctx: ReportContext) -> list[Figure]:
     data, colours, out = ctx.data, _colours(ctx), []
     for env in data.environments():
+        config = _env_config(ctx, env)
         for parameter in data.parameters(env, "sweep"):
             lines = {}
             for alg in data.algorithms():
@@ -224,21 +297,38 @@ def sweeps(ctx: ReportContext) -> list[Figure]:
                 continue
             counts = {alg: len(m) for alg, (_, m) in lines.items()}
             bootstrap = min(counts.values()) >= ctx.config.band_min_seeds
-            fig = MplFigure(figsize=(4.8, 3.4), layout="constrained")
+            fig = MplFigure(figsize=(4.8, 3.9), layout="constrained")
             ax = fig.subplots()
             for alg, (values, matrix) in lines.items():
                 centre, low, high = band(ctx, matrix, bootstrap, "sweep", env, parameter, alg)
-                ax.plot(values, centre, marker="o", markersize=3, color=colours[alg], label=alg)
+                ax.plot(values, centre, marker="o", markersize=3, color=colours[alg])
                 ax.fill_between(values, low, high, color=colours[alg], alpha=0.2, linewidth=0)
-            ax.set_xlabel(parameter)
-            ax.set_ylabel("return")
+            handles = _line_handles(colours, lines)
+            nominal = _nominals(ctx, env).get(parameter)
+            if nominal is not None:
+                ax.axvline(nominal, color="black", linewidth=0.9, linestyle="--")
+                handles.append(Line2D([], [], color="black", linewidth=0.9, linestyle="--",
+                                      label=f"nominal {nominal:.4g}"))
+            ax.set_xlabel(axis_label(config, parameter))
+            ax.set_ylabel(RETURN)
             ax.set_title(f"{env}: {parameter}")
-            ax.legend(loc="best")
+            _legend(fig, handles)
             caption = (f"Return in {env} with {parameter} set to each value (no adversary): mean "
-                       f"over seeds; {_band_words(ctx, bootstrap)}; {_seeds_words(counts)}.")
-            out.append(Figure(file_name("sweep", env, parameter), f"Sweep: {env}, {parameter}",
-                              caption, _png(fig, ctx.config.dpi)))
+                       f"over seeds; {_band_words(ctx, bootstrap)}; {_seeds_words(counts)}."
+                       + _nominal_words([parameter], _nominals(ctx, env)))
+            out.append(_figure(file_name("sweep", env, parameter), f"Sweep: {env}, {parameter}",
+                               caption, fig, ctx.config.dpi))
     return out
+
+
+GRID_COLUMNS = 3  # panels per row: legible at the page width
+
+
+def _index_of(value: float, values: np.ndarray) -> float | None:
+    """Where a value falls on an image axis of cells centred at 0, 1, ...; None outside the range."""
+    if len(values) < 2 or not values[0] <= value <= values[-1]:
+        return None
+    return float(np.interp(value, values, np.arange(len(values))))
 
 
 def grids(ctx: ReportContext) -> list[Figure]:
@@ -248,6 +338,7 @@ def grids(ctx: ReportContext) -> list[Figure]:
         if not pairs:
             continue
         p1, p2 = pairs[0]
+        config, nominal = _env_config(ctx, env), _nominals(ctx, env)
         panels = {}
         for alg in data.algorithms():
             grids_ = [data.grid(t) for t in data.done(env, alg)]
@@ -260,25 +351,36 @@ def grids(ctx: ReportContext) -> list[Figure]:
             continue
         lo = min(np.nanmin(m) for _, _, m, _ in panels.values())
         hi = max(np.nanmax(m) for _, _, m, _ in panels.values())
-        fig = MplFigure(figsize=(3.4 * len(panels) + 0.8, 3.3), layout="constrained")
-        axes = fig.subplots(1, len(panels), squeeze=False)[0]
-        image = None
-        for ax, (alg, (v1, v2, mean, n)) in zip(axes, panels.items(), strict=True):
+        n_cols = min(GRID_COLUMNS, len(panels))
+        n_rows = -(-len(panels) // n_cols)
+        fig = MplFigure(figsize=(2.9 * n_cols + 1.1, 2.6 * n_rows + 0.5), layout="constrained")
+        axes = fig.subplots(n_rows, n_cols, squeeze=False).ravel()
+        for ax in axes[len(panels):]:
+            ax.set_visible(False)
+        image, marked = None, False
+        for ax, (alg, (v1, v2, mean, n)) in zip(axes, panels.items(), strict=False):
             image = ax.imshow(mean, origin="lower", aspect="auto", vmin=lo, vmax=hi,
                               interpolation="nearest")
             step1, step2 = max(1, len(v1) // 6), max(1, len(v2) // 6)
             ax.set_yticks(range(0, len(v1), step1), [f"{v:.3g}" for v in v1[::step1]])
             ax.set_xticks(range(0, len(v2), step2), [f"{v:.3g}" for v in v2[::step2]])
-            ax.set_ylabel(p1)
-            ax.set_xlabel(p2)
+            ax.set_ylabel(axis_label(config, p1))
+            ax.set_xlabel(axis_label(config, p2))
             ax.set_title(f"{alg} (n={n})")
             ax.grid(False)
-        fig.colorbar(image, ax=list(axes), label="return")
+            if nominal.get(p1) is not None and nominal.get(p2) is not None:
+                y, x = _index_of(nominal[p1], v1), _index_of(nominal[p2], v2)
+                if x is not None and y is not None:
+                    ax.plot([x], [y], marker="+", color="white", markersize=9, markeredgewidth=1.6)
+                    marked = True
+        fig.colorbar(image, ax=list(axes[:len(panels)]), label=RETURN)
         counts = {alg: p[3] for alg, p in panels.items()}
+        where = (f" White cross: the nominal values ({p1} {nominal[p1]:.4g}, {p2} {nominal[p2]:.4g})."
+                 if marked else "")
         caption = (f"Mean return over seeds in {env} on the grid of {p1} x {p2} (no adversary), "
-                   f"one panel per algorithm on a common colour scale; {_seeds_words(counts)}.")
-        out.append(Figure(file_name("grid", env), f"Grid: {env}", caption,
-                          _png(fig, ctx.config.dpi)))
+                   f"one panel per algorithm on a common colour scale; {_seeds_words(counts)}."
+                   + where)
+        out.append(_figure(file_name("grid", env), f"Grid: {env}", caption, fig, ctx.config.dpi))
     return out
 
 
@@ -320,13 +422,14 @@ def aggregate_plot(ctx: ReportContext) -> list[Figure]:
         ax.set_yticks(range(len(algorithms)), algorithms)
         ax.set_ylim(-0.7, len(algorithms) - 0.3)
         ax.set_title(m.label)
+        ax.set_ylabel("algorithm")
         ax.set_xlabel(f"{c.metric} / {c.reference} nominal")
         ax.axvline(1.0, color="grey", linewidth=0.8, linestyle="--")
     caption = (f"{c.metric} of scores normalised to {c.reference}'s mean nominal return per "
                f"environment, pooled over {len(envs)} environment(s) and their seeds; bars: "
                f"{c.confidence:.0%} stratified-bootstrap CIs; the dashed line is {c.reference}'s "
                "nominal level.")
-    return [Figure("aggregate.png", "Aggregate", caption, _png(fig, c.dpi))]
+    return [_figure("aggregate.png", "Aggregate", caption, fig, c.dpi)]
 
 
 def all_figures(ctx: ReportContext) -> dict[str, list[Figure]]:

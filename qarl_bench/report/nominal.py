@@ -1,0 +1,88 @@
+"""The robustness parameters as a figure shows them: each one's unit and its nominal value.
+
+Both come from the environment declaration stored with every trial. A nominal value in a ``scale``
+sweep is 1; an ``absolute`` mass or friction is read from the environment's own model, built once
+per environment (no episode is played). Where neither can be known (a field or option parameter,
+bodies or geoms of different nominal values, an environment that cannot be built here) it is None
+and the figure says so rather than guessing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+UNITS = {"mass": "kg", "friction": "friction coefficient"}
+
+
+def _decl(config: dict[str, Any]):
+    from qarl_bench.api import EnvironmentDecl
+
+    try:
+        return EnvironmentDecl.model_validate(config["environment"])
+    except Exception:  # noqa: BLE001 - a config of another version, or none: nothing to read
+        return None
+
+
+def axis_label(config: dict[str, Any], parameter: str) -> str:
+    """'pole_mass (kg)', 'friction (x nominal)', or the bare name when the unit is unknown."""
+    decl = _decl(config)
+    p = decl.robustness.get(parameter) if decl is not None else None
+    if p is None:
+        return parameter
+    if p.mode == "scale":
+        return f"{parameter} (x nominal)"
+    unit = UNITS.get(p.kind)
+    return f"{parameter} ({unit})" if unit else parameter
+
+
+def _same(values: np.ndarray) -> float | None:
+    values = np.asarray(values, dtype=float)
+    if not values.size or not np.allclose(values, values[0], rtol=1e-9, atol=0):
+        return None
+    return float(values[0])
+
+
+def _from_model(model: Any, p: Any) -> float | None:
+    import mujoco
+
+    if p.kind == "mass":
+        names = [model.body(i).name for i in range(model.nbody)]
+        targets = [*(p.bodies or ()), *([p.body] if p.body else [])]
+        return _same(np.array([model.body_mass[names.index(b)] for b in targets]))
+    if p.kind == "friction":
+        if p.geoms is None:
+            return _same(model.geom_friction[:, 0])
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in p.geoms]
+        return _same(model.geom_friction[ids, 0])
+    return None
+
+
+def nominal_values(config: dict[str, Any]) -> dict[str, float | None]:
+    """parameter -> its nominal value in the environment of one stored trial config."""
+    decl = _decl(config)
+    if decl is None:
+        return {}
+    out: dict[str, float | None] = {name: 1.0 if p.mode == "scale" else None
+                                    for name, p in decl.robustness.items()}
+    absolute = {n: p for n, p in decl.robustness.items() if p.mode == "absolute"
+                and p.kind in UNITS}
+    if not absolute:
+        return out
+    try:
+        from qarl_bench.registry import default_registry
+
+        env = default_registry().get("environment", decl.component).build(decl, decl.horizon or 1)
+    except Exception:  # noqa: BLE001 - not buildable here (a plugin missing): unknown, not wrong
+        return out
+    try:
+        model = getattr(env, "model", None)
+        for name, p in absolute.items():
+            try:
+                out[name] = _from_model(model, p) if model is not None else None
+            except Exception:  # noqa: BLE001 - a parameter this reader does not understand
+                out[name] = None
+    finally:
+        env.close()
+    return out
