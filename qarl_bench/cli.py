@@ -1,4 +1,6 @@
-"""``qarl-bench``: validate, plan, run, report, plugins, render, verify, schema, new-plugin.
+"""qarl-bench: validate, plan, run and report benchmark suites of robust adversarial RL.
+
+Commands: validate, plan, run, report, plugins, render, verify, schema, new-plugin.
 
 Exit codes: 0 ok; 1 a trial failed (run) or an internal error; 2 bad input or usage; 130 interrupted.
 Messages for users are single lines; tracebacks of internal errors go to a log file, never the screen.
@@ -14,10 +16,53 @@ import shutil
 import signal
 import sys
 import tempfile
+import textwrap
 import traceback
 from pathlib import Path
 
 from qarl_bench.errors import SuiteError, UserError
+
+SUITE = "SUITE is a suite file (YAML), e.g. suites/mujoco.yaml: its environments, algorithms, seeds, " \
+        "budget, evaluation and report settings, and named profiles of changes to them."
+RUN_DIR = "RUN_DIR is a run folder written by `qarl-bench run` (its results.sqlite holds every " \
+          "trial, learning curve and evaluation; manifest.json what ran, on what)."
+PROFILE = "a profile from the suite's profiles: block, e.g. quick or paper (default: none, the base " \
+          "suite as written, named \"default\")"
+EXIT_CODES = {
+    "validate": "0 every suite is valid; 2 a problem (each printed as FILE:LINE:COL: message)",
+    "plan": "0 ok; 2 a problem in the suite (FILE:LINE:COL: message)",
+    "run": "0 every trial done; 1 a trial failed (the others still run); 2 bad input, or a large "
+           "plan refused (see --yes); 130 interrupted (resume with the same command)",
+    "report": "0 report written; 2 no run store, or a bad --metric/--reference/--formats",
+    "plugins": "0 ok",
+    "render": "0 videos written; 2 no run store, a bad option, or no OpenGL backend",
+    "verify": "0 the digests match; 1 they differ (the first differing iteration is printed); 2 no "
+              "run store or no such trial",
+}
+EXAMPLES = {
+    "validate": ["qarl-bench validate suites/mujoco.yaml", "qarl-bench validate suites/*.yaml "
+                 "--profile quick"],
+    "plan": ["qarl-bench plan suites/mujoco.yaml --profile quick",
+             "qarl-bench plan suites/mujoco.yaml --set seeds=10"],
+    "run": ["qarl-bench run suites/mujoco.yaml --profile quick",
+            "qarl-bench run suites/mujoco.yaml --profile paper --jobs 16 --out runs/paper"],
+    "report": ["qarl-bench report runs/mujoco-quick",
+               "qarl-bench report runs/a runs/b --out reports/ab --metric mean --formats markdown,csv"],
+    "plugins": ["qarl-bench plugins", "QARL_BENCH_PLUGINS=plugins qarl-bench plugins"],
+    "render": ["qarl-bench render runs/mujoco-quick", "qarl-bench render runs/mujoco-quick "
+               "--kinds nominal,best_response --format mp4"],
+    "verify": ["qarl-bench verify runs/mujoco-quick --trial 0123456789ab",
+               "qarl-bench verify runs/mujoco-quick --trial 0123456789ab --iterations 3"],
+}
+
+
+WIDTH = 90
+
+
+def _epilog(command: str) -> str:
+    examples = "\n".join(f"  {e}" for e in EXAMPLES[command])
+    codes = textwrap.fill(f"exit codes: {EXIT_CODES[command]}", WIDTH, subsequent_indent="  ")
+    return f"{codes}\n\nexamples:\n{examples}"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,29 +72,55 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _command(sub, name: str, summary: str, description: str) -> argparse.ArgumentParser:
+    text = textwrap.fill(f"{summary[0].upper()}{summary[1:]}. {description}", WIDTH)
+    return sub.add_parser(name, help=summary, description=text, epilog=_epilog(name),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def _profile(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", default=None, help=PROFILE)
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="qarl-bench", description=__doc__.splitlines()[0])
+    top = "\n".join(f"  {c}: {e[0]}" for c, e in EXAMPLES.items() if c not in ("plugins", "verify"))
+    p = _Parser(prog="qarl-bench", description=__doc__.splitlines()[0].removeprefix("qarl-bench: "),
+                epilog=f"exit codes: 0 ok; 1 a trial failed or an internal error; 2 bad input or "
+                f"usage; 130 interrupted\n\nexamples:\n{top}\n\n`qarl-bench COMMAND --help` "
+                "describes each command.", formatter_class=argparse.RawDescriptionHelpFormatter)
     from qarl_bench import __version__
 
     p.add_argument("--version", action="version", version=f"qarl-bench {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    v = sub.add_parser("validate", help="load and resolve suites; print every error")
-    v.add_argument("suites", nargs="+", metavar="SUITE")
-    v.add_argument("--profile", default=None, help="only this profile (default: every profile)")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+    v = _command(sub, "validate", "load and resolve suites; print every error",
+                 f"{SUITE} Every problem of every suite and of each of its profiles is printed at "
+                 "once, with its place in the file; warnings (a suite that runs, but probably not "
+                 "as meant) do not change the exit code.")
+    v.add_argument("suites", nargs="+", metavar="SUITE", help="suite files")
+    v.add_argument("--profile", default=None, help="only this profile (default: every profile: the "
+                   "base suite as written, named \"default\", and each of its profiles: block)")
     _add_set(v)
-    pl = sub.add_parser("plan", help="print the trial table and the estimated cost")
-    pl.add_argument("suite", metavar="SUITE")
-    pl.add_argument("--profile", default=None)
+    pl = _command(sub, "plan", "print the trial table and the estimated cost",
+                  f"{SUITE} Prints every trial (its id, environment, algorithm, curriculum, seed and "
+                  "estimated env steps and updates) and the totals; trains nothing.")
+    pl.add_argument("suite", metavar="SUITE", help="a suite file")
+    _profile(pl)
     _add_set(pl)
     pl.add_argument("--jobs", type=_positive, default=None,
                     help="worker processes the wall time is estimated for (default: cores)")
     pl.add_argument("--seed-batch", type=_positive, default=None,
                     help="seeds trained together per process, as for run (default: the suite's)")
-    r = sub.add_parser("run", help="run (or resume) a suite")
-    r.add_argument("suite", metavar="SUITE")
-    r.add_argument("--profile", default=None)
+    r = _command(sub, "run", "run (or resume) a suite",
+                 f"{SUITE} Trains and evaluates every trial into a run folder; run the same command "
+                 "again to resume: finished trials are skipped, interrupted ones continue from their "
+                 "last checkpoint. A plan estimated above 24 CPU-hours without --profile asks first "
+                 "(or needs --yes).")
+    r.add_argument("suite", metavar="SUITE", help="a suite file")
+    _profile(r)
     _add_set(r)
-    r.add_argument("--out", default=None, help="run folder (default runs/<suite>-<profile>)")
+    r.add_argument("--out", default=None,
+                   help="run folder (default runs/<suite>-<profile>, or the folder beside it that "
+                   "already holds the same trials)")
     r.add_argument("--jobs", type=_positive, default=None, help="worker processes (default: cores)")
     r.add_argument("--executor", default="local", help="local (default), inline, ray, or a plugin's")
     r.add_argument("--rerun-failed", action="store_true", help="retry trials that failed before")
@@ -64,16 +135,30 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--plain", action="store_true", help="plain progress lines even on a terminal")
     r.add_argument("--live", action="append", default=[], metavar="REPORTER",
                    help="follow the run with a live reporter, e.g. tensorboard (repeatable)")
-    rep = sub.add_parser("report", help="aggregate run folders into a report")
-    rep.add_argument("runs", nargs="+", metavar="RUN_DIR")
-    rep.add_argument("--out", default=None, help="report folder (default reports/<name>)")
-    plugins = sub.add_parser("plugins", help="list the registered components (and broken plugins)")
+    r.add_argument("--yes", action="store_true",
+                   help="run a large plan without asking (needed when not on a terminal)")
+    rep = _command(sub, "report", "aggregate run folders into a report",
+                   f"{RUN_DIR} Several run folders combine into one report (a trial in two counts "
+                   "once). Writes index.html, index.md, results.csv, summary.tex and figures/ as "
+                   "the suite's report: block says; the options below override it.")
+    rep.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders")
+    rep.add_argument("--out", default=None, help="report folder (default reports/<first RUN_DIR's name>)")
+    rep.add_argument("--metric", default=None, help="statistic over seeds in the tables, e.g. iqm, "
+                     "mean, median (default: the suite's report.metric)")
+    rep.add_argument("--reference", default=None, help="algorithm label that scores are normalised "
+                     "to and compared with (default: the suite's report.reference)")
+    rep.add_argument("--formats", default=None, metavar="LIST", type=_names,
+                     help="comma-separated reporters, e.g. markdown,csv (default: the suite's "
+                     "report.formats, else every default reporter)")
+    plugins = _command(sub, "plugins", "list the registered components",
+             "Every algorithm, curriculum, environment, executor, metric and reporter, built in or "
+             "from a plugin (entry points, or the folder QARL_BENCH_PLUGINS names).")
     plugins.add_argument("--json", action="store_true", help="machine-readable: one JSON document")
-    ren = sub.add_parser("render", help="film the trained protagonists of a run folder (needs OpenGL)",
-                         description="Film each finished trial's final protagonist: nominal and against "
-                         "its trained adversary (arrows show the adversary's forces), optionally "
-                         "against a freshly trained best-response adversary. Renders offscreen "
-                         "(MUJOCO_GL=egl unless you set a backend).")
+    ren = _command(sub, "render", "film the trained protagonists of a run folder (needs OpenGL)",
+                   f"{RUN_DIR} Films each finished trial's final protagonist: nominal and against "
+                   "its trained adversary (arrows show the adversary's forces), optionally against "
+                   "a freshly trained best-response adversary. Renders offscreen (MUJOCO_GL=egl "
+                   "unless you set a backend).")
     ren.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `qarl-bench run`")
     ren.add_argument("--trial", action="append", default=[], metavar="ID",
                      help="film only this trial (repeatable; default: every finished trial)")
@@ -83,8 +168,12 @@ def _parser() -> argparse.ArgumentParser:
     ren.add_argument("--format", choices=("gif", "mp4"), default="gif",
                      help="gif (default) or mp4 (needs the video extra)")
     ren.add_argument("--out", default=None, help="video folder (default RUN_DIR/videos)")
-    ver = sub.add_parser("verify", help="train the start of a stored trial again and compare digests")
-    ver.add_argument("run", metavar="RUN_DIR")
+    ver = _command(sub, "verify", "train the start of a stored trial again and compare digests",
+                   f"{RUN_DIR} Retrains the first iterations of one trial from its stored "
+                   "configuration and compares each iteration's digest (its trajectory and, at "
+                   "checkpoints, its state) with the stored one: the same code and machine give "
+                   "the same numbers.")
+    ver.add_argument("run", metavar="RUN_DIR", help="a run folder written by `qarl-bench run`")
     ver.add_argument("--trial", required=True, metavar="ID")
     ver.add_argument("--iterations", type=_positive, default=1, metavar="N",
                      help="training iterations to repeat (default 1)")
@@ -95,6 +184,13 @@ def _parser() -> argparse.ArgumentParser:
     new.add_argument("--kind", default="algorithm", choices=("algorithm", "curriculum", "metric"))
     new.add_argument("--out", default=None, help="folder to create (default ./qarl-bench-NAME)")
     return p
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return names
 
 
 def _add_set(parser: argparse.ArgumentParser) -> None:
@@ -183,6 +279,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
+    from qarl_bench.run.guard import cost_words
     from qarl_bench.suite.resolve import resolve_file
 
     registry = _registry()
@@ -230,6 +327,48 @@ def _print_cost(plan, jobs: int | None, seed_batch: int | None, registry) -> Non
           "an upper bound where seeds train together)")
 
 
+def _confirm(plan, args: argparse.Namespace) -> None:
+    """A plan of days, started without --profile (the base suite is usually the full study), runs
+    only when confirmed: --yes, or 'y' on a terminal."""
+    from qarl_bench.run.guard import CONFIRM_ABOVE_CPU_HOURS, cost_words, cpu_hours
+
+    if args.yes or args.profile is not None or cpu_hours(plan) <= CONFIRM_ABOVE_CPU_HOURS:
+        return
+    what = (f"{args.suite} without --profile is the base suite: {len(plan.trials)} trials, "
+            f"estimated {cost_words(plan)}")
+    if not sys.stdin.isatty():
+        raise UserError(f"{what}; not on a terminal to ask: pass --yes to run it, or choose a "
+                        "smaller --profile (qarl-bench plan shows each)")
+    answer = input(f"{what}. Run it? [y/N] ").strip().lower()
+    if answer not in ("y", "yes"):
+        raise UserError("not started (pass --yes to skip this question)")
+
+
+def _run_dir(plan, args: argparse.Namespace) -> Path:
+    """--out, else runs/<suite>-<profile>; a folder beside it that holds exactly this study (e.g.
+    the base suite when ``paper: {}`` changes nothing) is used instead of training it twice."""
+    from qarl_bench.run.guard import siblings
+
+    if args.out:
+        out = Path(args.out)
+        others = siblings(plan, out)
+    else:
+        out = Path("runs") / f"{plan.suite}-{plan.profile}"
+        others = siblings(plan, out)
+        same = [o for o in others if o.same_study]
+        if same and not (out / "results.sqlite").exists():
+            print(f"{same[0].folder} already holds this study: profile {plan.profile} gives the "
+                  f"same {len(plan.trials)} trials, evaluated the same way, as profile "
+                  f"{same[0].profile}; continuing there (pass --out to use another folder)",
+                  file=sys.stderr)
+            return same[0].folder
+    for other in others:
+        print(f"note: {other.folder} (profile {other.profile}) already trained {other.shared} of "
+              f"these {len(plan.trials)} trials; {out} trains them again (they are the same trials: "
+              f"`qarl-bench report {other.folder} {out}` counts each once)", file=sys.stderr)
+    return out
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from qarl_bench.run.driver import run_plan
     from qarl_bench.suite.resolve import resolve_file
@@ -237,19 +376,28 @@ def cmd_run(args: argparse.Namespace) -> int:
     registry = _registry()  # one registry for the whole run path, resolve to store
     plan = resolve_file(args.suite, args.profile, registry=registry, overrides=args.overrides)
     _warn(plan)
-    out = Path(args.out) if args.out else Path("runs") / f"{plan.suite}-{plan.profile}"
+    _confirm(plan, args)
+    out = _run_dir(plan, args)
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
                        live=False if args.plain else None, live_reporters=tuple(args.live),
                        timeout=args.timeout, max_retries=args.max_retries, registry=registry,
                        calibration=_calibration(plan))
-    state = "interrupted" if summary.interrupted else "finished"
-    print(f"{out}: {state}; {summary.executed} trial(s) executed, {summary.done} done, "
-          f"{summary.failed} failed, {summary.skipped} already complete")
+    print(f"{out}: {_summary_words(summary)}")
     if summary.failed and not summary.interrupted:
         print(f"failed trials keep their tracebacks in {out}/results.sqlite and "
               f"{out}/trials/<id>/log.txt; retry with --rerun-failed", file=sys.stderr)
     return summary.exit_code
+
+
+def _summary_words(summary) -> str:
+    if not summary.executed and not summary.interrupted:
+        failed = (f"; {summary.failed} failed before (retry with --rerun-failed)"
+                  if summary.failed else "")
+        return f"{summary.skipped} already complete, nothing to do{failed}"
+    state = "interrupted" if summary.interrupted else "finished"
+    return (f"{state}; {summary.executed} trial(s) executed, {summary.done} done, "
+            f"{summary.failed} failed, {summary.skipped} already complete")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -260,7 +408,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         if not (run / "results.sqlite").exists():
             raise UserError(f"{run}: not a run folder (no results.sqlite)")
     out = Path(args.out) if args.out else Path("reports") / runs[0].name
-    written = write_report(runs, out, registry=_registry())
+    overrides = {k: v for k, v in (("metric", args.metric), ("reference", args.reference),
+                                   ("formats", args.formats)) if v is not None}
+    written = write_report(runs, out, registry=_registry(), overrides=overrides)
     for run in runs:  # what produced the numbers travels with them
         manifest = run / "manifest.json"
         if manifest.exists():

@@ -11,6 +11,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from qarl_bench.errors import UserError, did_you_mean
+from qarl_bench.report.check import report_problems
 from qarl_bench.report.config import ReportConfig
 from qarl_bench.report.context import ReportContext
 from qarl_bench.report.data import _run_name, load
@@ -18,41 +19,53 @@ from qarl_bench.report.document import sections
 from qarl_bench.report.figures import all_figures
 
 
-def _config(config: ReportConfig | dict[str, Any] | None, runs) -> ReportConfig:
-    if isinstance(config, ReportConfig):
+def _config(config: ReportConfig | dict[str, Any] | None, runs,
+            overrides: dict[str, Any] | None = None) -> ReportConfig:
+    if isinstance(config, ReportConfig) and not overrides:
         return config
     source = "the report settings"
+    if isinstance(config, ReportConfig):
+        config = config.model_dump()
     if config is None:
         stored = next(((name, meta["report"]) for name, meta in runs
                        if meta.get("report") is not None), None)
-        if stored is None:
-            return ReportConfig()
-        source = f"run {stored[0]}'s stored report settings"
-        config = json.loads(stored[1]) if isinstance(stored[1], str) else stored[1]
+        source = f"run {stored[0]}'s stored report settings" if stored else source
+        config = {} if stored is None else (
+            json.loads(stored[1]) if isinstance(stored[1], str) else stored[1])
+    if overrides:
+        config = {**config, **overrides}
     try:
         return ReportConfig.model_validate(config)
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(x) for x in first["loc"])
+        if overrides and first["loc"] and first["loc"][0] in overrides:
+            raise UserError(f"report --{first['loc'][0]}: {first['msg']}") from exc
         raise UserError(f"{source}: report.{where}: {first['msg']}") from exc
 
 
 def write_report(
     run_dirs: list[Path], out: Path, config: ReportConfig | dict[str, Any] | None = None,
-    registry=None, log: Callable[[str], None] | None = None,
+    registry=None, log: Callable[[str], None] | None = None, overrides: dict[str, Any] | None = None,
 ) -> list[Path]:
     """Write the report of one or more run folders into ``out``; returns the written files, sorted.
 
     ``config``: the report settings; None reads them from the first run whose meta has "report"
     (else the defaults). ``registry``: where reporters and metrics come from (default: the process's).
     ``log``: where a skipped step says why, one line (default: standard error).
+    ``overrides``: settings that replace those (the command line's --metric, --reference,
+    --formats), checked first and named in errors as options.
     """
     if registry is None:
         from qarl_bench.registry import default_registry
 
         registry = default_registry()
     data = load([Path(p) for p in run_dirs])
-    cfg = _config(config, data.runs)
+    if overrides:
+        problems = report_problems(overrides, registry, data.algorithms())
+        if problems:
+            raise UserError("; ".join(f"report --{key}: {message}" for key, message in problems))
+    cfg = _config(config, data.runs, overrides)
     data.reference = cfg.reference
     reporters = registry.names("reporter")
     names = (list(cfg.formats) if cfg.formats is not None

@@ -167,7 +167,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
         first = job.trials[0]
         seeds = ",".join(str(t.seed) for t in job.trials)
         cost = None if calibration is None else group_parts(job.trials, calibration, registry)
-        progress.add_group(job.id, f"{first.env_id} {first.algorithm_label} s{seeds}",
+        progress.add_group(job.id, f"{first.env_id} {first.algorithm_label} seeds {seeds}",
                            first.budget["iterations"], cost)
 
     by_id = {t.id: t for t in plan.trials}

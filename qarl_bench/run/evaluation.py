@@ -106,12 +106,14 @@ def evaluate(
     k: int,
     skip: frozenset[tuple[str, int]] | set[tuple[str, int]] = frozenset(),
     train_best_response: TrainBestResponse | None = None,
+    on_points: Callable[[int], None] | None = None,
 ) -> Iterator[tuple[int, EvalRow]]:
     """Evaluate the K seeds of one trial group; yields (seed index, row) as each point finishes.
 
     Points whose (kind, point) is in ``skip`` are not played (they were stored before a resume). The
     best-response point runs only when ``cfg.best_response`` is set and ``train_best_response`` is
-    given; its adversary is trained only when that point is not skipped.
+    given; its adversary is trained only when that point is not skipped. ``on_points(n)`` is told
+    how many points will be played, before the first (for progress).
     """
     adversary = agent.adversary()
     points = [
@@ -120,6 +122,8 @@ def evaluate(
         if (p.kind, p.point) not in skip
         and (p.kind != "best_response" or train_best_response is not None)
     ]
+    if on_points is not None:
+        on_points(len(points))
     if not points:
         return
     protagonist = agent.protagonist()

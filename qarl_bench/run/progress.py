@@ -28,6 +28,8 @@ class GroupView:
     rate: float | None = None
     phase: str = "queued"
     started: float = field(default_factory=time.monotonic)
+    point: int = 0  # evaluation points played, of points
+    points: int = 0
     cost: tuple[float, float] | None = None  # estimated seconds: training, final evaluation
     base: int | None = None  # the iteration it started from here (a resumed group starts past 0)
 
@@ -86,13 +88,15 @@ class Progress:
             return
         if view.phase == "queued":
             view.started = time.monotonic()
+        changed = info.get("phase", view.phase) != view.phase
         view.phase = info.get("phase", view.phase)
         if "iteration" in info and view.base is None:
             view.base = info["iteration"] - 1
         view.iteration = info.get("iteration", view.iteration)
+        view.point, view.points = info.get("point", view.point), info.get("points", view.points)
         if info.get("env_steps_per_s") is not None:
             view.rate = info["env_steps_per_s"]
-        self._refresh(gid)
+        self._refresh(gid, force=changed or bool(view.points and view.point == view.points))
 
     def note(self, gid: str, text: str) -> None:
         view = self.groups.get(gid)
@@ -108,7 +112,8 @@ class Progress:
         else:
             self.failed += n_trials
         self.finished_here += n_trials
-        self._line(f"{'done' if ok else 'FAILED'}: {n_trials} trial(s); "
+        label = f"{view.label}: " if view is not None else ""
+        self._line(f"{label}{'done' if ok else 'FAILED'}: {n_trials} trial(s); "
                    f"{self.done}/{self.total} done, {self.failed} failed", force=True)
         self._refresh(None)
 
@@ -143,22 +148,22 @@ class Progress:
                        f"{len(running)} groups running, {queued} queued; "
                        f"elapsed {elapsed}, ETA {self.eta()}", style="bold")
         table = Table(box=box.SIMPLE_HEAD, pad_edge=False)
-        for col, justify in (("group", "left"), ("phase", "left"), ("iteration", "right"),
+        for col, justify in (("group", "left"), ("phase", "left"), ("progress", "right"),
                              ("env steps/s", "right")):
             table.add_column(col, justify=justify)
         for view in running[:20]:
             rate = f"{view.rate:,.0f}" if view.rate else "-"
-            table.add_row(view.label, view.phase, f"{view.iteration}/{view.iterations}", rate)
+            table.add_row(view.label, view.phase, _step(view), rate)
         return Group(summary, table) if running else Group(summary)
 
-    def _refresh(self, gid: str | None) -> None:
+    def _refresh(self, gid: str | None, force: bool = False) -> None:
         if self.live is not None:
             self.live.refresh()
         elif gid is not None:
             view = self.groups[gid]
-            rate = f", {view.rate:,.0f} env steps/s" if view.rate else ""
-            self._line(f"{view.label}: {view.phase} {view.iteration}/{view.iterations}{rate}; "
-                       f"{self.done}/{self.total} trials done, ETA {self.eta()}")
+            rate = f", {view.rate:,.0f} env steps/s" if view.rate and view.phase == "train" else ""
+            self._line(f"{view.label}: {view.phase} {_step(view)}{rate}; "
+                       f"{self.done}/{self.total} trials done, ETA {self.eta()}", force=force)
 
     def _line(self, text: str, force: bool = False) -> None:
         if self.live is not None:
@@ -167,7 +172,15 @@ class Progress:
         now = time.monotonic()
         if force or now - self.last_line >= 5.0:
             self.last_line = now
-            print(text, file=self.stream, flush=True)
+            stamp = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime())
+            print(f"{stamp} {text}", file=self.stream, flush=True)
+
+
+def _step(view: GroupView) -> str:
+    """'iteration 3/8' while training, 'point 12/45' while evaluating."""
+    if view.phase == "evaluate" and view.points:
+        return f"point {view.point}/{view.points}"
+    return f"iteration {view.iteration}/{view.iterations}"
 
 
 def _clock(seconds: float) -> str:

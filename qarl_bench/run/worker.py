@@ -345,10 +345,16 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         emit(("progress", job.id, {"phase": "evaluate"}))
         skip = frozenset.intersection(*[frozenset(job.done_points.get(t.id, set())) for t in trials])
         trainer = _best_response_trainer(trials, cfg)
-        for index, row in evaluation.evaluate(agent, make_env, first.environment, cfg, k, skip=skip,
-                                              train_best_response=trainer):
+        planned = [0]
+        rows = evaluation.evaluate(agent, make_env, first.environment, cfg, k, skip=skip,
+                                   train_best_response=trainer,
+                                   on_points=lambda n: planned.__setitem__(0, n))
+        for done, (index, row) in enumerate(rows, start=1):
             emit(("eval", trials[index].id, row))
             evaluated[index].add((row.kind, row.point))
+            if done % k == 0:  # every seed has played the point
+                emit(("progress", job.id, {"phase": "evaluate", "point": done // k,
+                                            "points": planned[0]}))
         evaluated = [points | skip for points in evaluated]
     rows = [{"iterations": iterations, "evaluations": sorted(points)} for points in evaluated]
     # The group's whole cost, evaluation and best-response training included (the curves keep the
