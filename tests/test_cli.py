@@ -150,7 +150,6 @@ def test_report_settings_of_a_suite_are_checked_at_validate(tmp_path):
     result = qarl(tmp_path, "validate", str(suite))
     assert result.returncode == 2
     lines = result.stderr.splitlines()
-    assert any(re.match(r".*s\.yaml:\d+:\d+: report metric 'iqr' .*did you mean 'iqm'", x)
-               for x in lines), lines
-    assert any(re.match(r".*s\.yaml:\d+:\d+: report format 'htm' .*did you mean 'html'", x)
-               for x in lines), lines
+    assert any(re.match(r".*s\.yaml:\d+:\d+: report\.metric: .*'iqr'.*'iqm'", x) for x in lines), lines
+    assert any(re.match(r".*s\.yaml:\d+:\d+: report\.formats: .*'htm'.*'html'", x) for x in lines), \
+        lines

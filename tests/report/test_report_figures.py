@@ -13,6 +13,7 @@ import pytest
 from qarl_bench.report import ReportConfig
 from qarl_bench.report.context import ReportContext
 from qarl_bench.report.data import load
+from qarl_bench.report.figures import all_figures
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,8 @@ def figures(tmp_path_factory, registry):
     db.commit()
     db.close()
     metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
-    ctx = ReportContext(load([run]), ReportConfig(bootstrap=50), run, metrics)
+    ctx = ReportContext(load([run]), ReportConfig(bootstrap=50), run, metrics,
+                        build_figures=all_figures)
     return ctx.figures
 
 
@@ -115,7 +117,8 @@ def test_grid_panels_wrap_to_stay_legible(figures, tmp_path, registry, make_stor
     finally:
         conftest.ALGORITHMS = original
     metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
-    ctx = ReportContext(load([run]), ReportConfig(bootstrap=20), run, metrics)
+    ctx = ReportContext(load([run]), ReportConfig(bootstrap=20), run, metrics,
+                        build_figures=all_figures)
     six = ctx.figures["grids"][0]
     rows = {round(ax.get_position().y0, 3) for ax in _plot_axes(six)}
     assert len(_plot_axes(six)) == 6 and len(rows) == 2

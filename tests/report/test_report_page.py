@@ -47,7 +47,6 @@ def quick_report(tmp_path_factory, registry):
     run.mkdir()
     write_store(run / "results.sqlite")
     db = sqlite3.connect(run / "results.sqlite")
-    db.execute("ALTER TABLE trials ADD COLUMN cpu_s REAL")
     db.execute("INSERT INTO meta VALUES ('manifest', ?)", (json.dumps(MANIFEST),))
     db.execute("UPDATE trials SET config = ?, cpu_s = 11.0, wall_s = 20.0, started = 1797490800.0"
                " + seed * 60", (json.dumps(CONFIG),))
