@@ -279,7 +279,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from qarl_bench.run.guard import cost_words
     from qarl_bench.suite.resolve import resolve_file
 
     registry = _registry()
