@@ -56,14 +56,14 @@ def test_top_level_help_has_no_markup():
     assert "exit codes:" in result.stdout and "COMMAND --help" in result.stdout
 
 
-def _suite(tmp_path: Path, iterations: int = 2) -> Path:
+def _suite(tmp_path: Path, iterations: int = 2, algorithm: str = "random", horizon: int = 30) -> Path:
     path = tmp_path / "s.yaml"
     path.write_text(textwrap.dedent(f"""
         name: s
         seeds: 1
-        budget: {{iterations: {iterations}, episodes_per_phase: 1, horizon: 30, checkpoint_every: 1}}
+        budget: {{iterations: {iterations}, episodes_per_phase: 1, horizon: {horizon}, checkpoint_every: 1}}
         environments: [cartpole-swingup]
-        algorithms: [random]
+        algorithms: [{algorithm}]
         evaluation: {{episodes: 1, sweeps: false, grid: false, curve_episodes: 1}}
         profiles:
           same: {{}}
@@ -72,7 +72,7 @@ def _suite(tmp_path: Path, iterations: int = 2) -> Path:
 
 
 def test_a_run_of_days_without_a_profile_needs_yes_off_a_terminal(tmp_path):
-    big = _suite(tmp_path, iterations=10**6)
+    big = _suite(tmp_path, iterations=10**6, algorithm="sac", horizon=100)
     result = qarl(tmp_path, "run", str(big))
     assert result.returncode == 2
     assert "without --profile is the base suite" in result.stderr
@@ -87,7 +87,7 @@ def test_the_question_on_a_terminal(monkeypatch, tmp_path):
     from qarl_bench.errors import UserError
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(_suite(tmp_path, iterations=10**6), None)
+    plan = resolve_file(_suite(tmp_path, iterations=10**6, algorithm="sac", horizon=100), None)
     args = argparse.Namespace(yes=False, profile=None, suite="s.yaml")
     monkeypatch.setattr(sys.stdin, "isatty", lambda: True, raising=False)
     monkeypatch.setattr("builtins.input", lambda prompt: "n")
