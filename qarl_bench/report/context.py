@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +28,7 @@ class Table:
     caption: str
     columns: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
+    label_columns: int = 1  # the leading columns that name a row (the rest hold values)
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,7 @@ class Figure:
     title: str
     caption: str
     png: bytes
+    mpl: Any = field(default=None, compare=False, repr=False)  # the matplotlib Figure (tests read it)
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,7 @@ class Section:
     text: tuple[str, ...] = ()
     tables: tuple[Table, ...] = ()
     figure_groups: tuple[str, ...] = ()  # keys of ReportContext.figures, rendered only when shown
+    warnings: tuple[str, ...] = ()  # shown boxed, above the text
 
 
 @dataclass

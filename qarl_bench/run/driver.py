@@ -170,10 +170,11 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
         first = job.trials[0]
         seeds = ",".join(str(t.seed) for t in job.trials)
         cost = None if calibration is None else group_parts(job.trials, calibration, registry)
-        progress.add_group(job.id, f"{first.env_id} {first.algorithm_label} s{seeds}",
+        progress.add_group(job.id, f"{first.env_id} {first.algorithm_label} seeds {seeds}",
                            first.budget["iterations"], cost)
 
     by_id = {t.id: t for t in plan.trials}
+    by_group = {job.id: job for job in jobs_list}
 
     def on_event(event: tuple) -> None:
         try:
@@ -199,6 +200,8 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
         elif kind == "eval":
             store.add_evaluation(event[1], event[2])
         elif kind == "progress":
+            if event[2].get("phase") == "starting" and event[1] in by_group:
+                store.mark_started([t.id for t in by_group[event[1]].trials])
             progress.update(event[1], event[2])
         elif kind == "log":
             progress.note(event[1], event[2])
