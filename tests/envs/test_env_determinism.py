@@ -31,7 +31,10 @@ def test_same_seed_same_trajectory(name):
     first = run(env, 11, a, adv)
     other = run(env, 12, a, adv)
     np.testing.assert_array_equal(run(env, 11, a, adv), first)
-    assert first.shape != other.shape or not np.array_equal(first, other)
+    if name.startswith("quadruped"):  # starts at the model's initial pose, upright: no random start
+        np.testing.assert_array_equal(other, first)
+    else:
+        assert first.shape != other.shape or not np.array_equal(first, other)
     np.testing.assert_array_equal(run(envs.load(name, horizon=100), 11, a, adv), first)
 
 
