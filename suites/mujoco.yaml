@@ -127,7 +127,8 @@ profiles:
       - rarl
       - {name: qarl, label: qarl, curriculum: qarl-default, params: {final_adversary_temperature: zero}}
     evaluation: {episodes: 10, deterministic: false, best_response: {steps: 10000}}
-    report: {normalise: same-measure}
+    # 4 seeds: bootstrap intervals and bands from 4 on (coarse: a percentile bootstrap of 4 values)
+    report: {normalise: same-measure, interval_min_seeds: 4, band_min_seeds: 4}
 
   # Every figure of the report in about 15 minutes on 2 cores: one task, 3 seeds, short training
   # with 2 x 256 networks that learn from 1000 transitions on. Far too short to rank the
