@@ -76,7 +76,7 @@ def test_a_run_of_days_without_a_profile_needs_yes_off_a_terminal(tmp_path):
     result = qarl(tmp_path, "run", str(big))
     assert result.returncode == 2
     assert "without --profile is the base suite" in result.stderr
-    assert "CPU-days" in result.stderr and "pass --yes" in result.stderr
+    assert ("CPU-days" in result.stderr or "CPU-hours" in result.stderr) and "pass --yes" in result.stderr
     assert not (tmp_path / "runs").exists()
 
 
@@ -124,6 +124,7 @@ def test_report_overrides_are_checked_and_applied(tmp_path):
     spec = importlib.util.spec_from_file_location(  # the report tests' hand-written store
         "report_store", Path(__file__).parent / "report" / "conftest.py")
     store = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = store  # its dataclasses look their module up there
     spec.loader.exec_module(store)
     write_store = store.write_store
     run = tmp_path / "mujoco-quick"

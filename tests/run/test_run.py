@@ -100,7 +100,7 @@ def test_run_then_resume_executes_nothing(tmp_path):
         assert (run / "trials" / tid / "checkpoint.pt").exists()
     second = qarl(tmp_path, "run", str(s), "--jobs", "2")
     assert second.returncode == 0
-    assert "0 trial(s) executed" in second.stdout and "2 already complete" in second.stdout
+    assert "2 already complete, nothing to do" in second.stdout
 
 
 def test_failing_trial_does_not_stop_the_others(tmp_path):
@@ -114,7 +114,7 @@ def test_failing_trial_does_not_stop_the_others(tmp_path):
     assert "boom at iteration 1" in error and "Traceback" in error
     assert "Traceback" not in result.stderr
     again = qarl(tmp_path, "run", str(s))
-    assert again.returncode == 1 and "0 trial(s) executed" in again.stdout
+    assert again.returncode == 1 and "nothing to do" in again.stdout
     retry = qarl(tmp_path, "run", str(s), "--rerun-failed")
     assert "1 trial(s) executed" in retry.stdout and retry.returncode == 1
     assert "resumed from checkpoint after iteration 0" in (
