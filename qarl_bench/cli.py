@@ -38,6 +38,8 @@ EXIT_CODES = {
     "render": "0 videos written; 2 no run store, a bad option, or no OpenGL backend",
     "verify": "0 the digests match; 1 they differ (the first differing iteration is printed); 2 no "
               "run store or no such trial",
+    "schema": "0 schema written",
+    "new-plugin": "0 package written; 2 a bad name, or the folder exists and is not empty",
 }
 EXAMPLES = {
     "validate": ["qarl-bench validate suites/mujoco.yaml", "qarl-bench validate suites/*.yaml "
@@ -53,6 +55,9 @@ EXAMPLES = {
                "--kinds nominal,best_response --format mp4"],
     "verify": ["qarl-bench verify runs/mujoco-quick --trial 0123456789ab",
                "qarl-bench verify runs/mujoco-quick --trial 0123456789ab --iterations 3"],
+    "schema": ["qarl-bench schema", "qarl-bench schema --out docs/suite.schema.json"],
+    "new-plugin": ["qarl-bench new-plugin my-sac", "qarl-bench new-plugin my-teacher --kind curriculum --out "
+                   "plugins-src/my-teacher"],
 }
 
 
@@ -187,9 +192,13 @@ def _parser() -> argparse.ArgumentParser:
     ver.add_argument("--trial", required=True, metavar="ID")
     ver.add_argument("--iterations", type=_positive, default=1, metavar="N",
                      help="training iterations to repeat (default 1)")
-    sc = sub.add_parser("schema", help="print the JSON Schema of suite files (with every plugin's params)")
+    sc = _command(sub, "schema", "print the JSON Schema of suite files (with every plugin's params)",
+                  "Built from the suite models and every registered plugin's params: point an editor's "
+                  "YAML support at it for completion and checks as you type.")
     sc.add_argument("--out", default=None, help="write it to this file instead")
-    new = sub.add_parser("new-plugin", help="write a plugin package skeleton whose tests pass")
+    new = _command(sub, "new-plugin", "write a plugin package skeleton whose tests pass",
+                   "A package of its own: pyproject.toml with the qarl_bench entry point, the module "
+                   "(a working component to change) and conformance tests (qarl_bench.testing).")
     new.add_argument("name", metavar="NAME", help="the component's name, e.g. my-sac")
     new.add_argument("--kind", default="algorithm", choices=("algorithm", "curriculum", "metric"))
     new.add_argument("--out", default=None, help="folder to create (default ./qarl-bench-NAME)")
@@ -224,16 +233,6 @@ def _count_arg(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
-    return value
-
-
-def _nonnegative(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
     return value
