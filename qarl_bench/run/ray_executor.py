@@ -14,7 +14,9 @@ object store).
 Failures: a worker process or node that dies mid-group is retried by Ray up to ``max_retries`` times;
 the retry resumes from the group's last checkpoint (``run_group`` does), and the driver truncates the
 curve rows past it. After the retries the group is stored failed with the reason; the rest goes on.
-Only the driver writes the store. A task of a dead driver dies with its job (Ray ends a finished
+A group's attempt that runs past its timeout (``--timeout``, ``budget.timeout``, counted from the
+attempt's start on its worker) is cancelled and stored failed, not retried. Only the driver writes
+the store. A task of a dead driver dies with its job (Ray ends a finished
 job's workers); until it does, it cannot reach the store, and a new driver's token makes it stop at
 its next iteration, so that only the new driver's attempt writes the group's checkpoint.
 """
@@ -25,6 +27,7 @@ import dataclasses
 import os
 import socket
 import sys
+import time
 import traceback
 import uuid
 from collections.abc import Callable, Iterator
@@ -199,6 +202,7 @@ class RayExecutor:
                    for job, res in zip(jobs, resources, strict=True)}
         self.refs = list(pending)
         starts: dict[str, list[str]] = {}
+        started_at: dict[str, float] = {}  # the current attempt's start (its timeout counts from it)
 
         def forward(event: tuple) -> None:
             if event[0] != "ray-start":
@@ -206,6 +210,7 @@ class RayExecutor:
                 return
             where = starts.setdefault(event[1], [])
             where.append(f"{event[2]['host']} pid {event[2]['pid']}")
+            started_at[event[1]] = time.monotonic()
             phase = "starting" if len(where) == 1 else f"retry {len(where) - 1} on {event[2]['host']}"
             on_event(("progress", event[1], {"phase": phase}))
 
@@ -230,6 +235,7 @@ class RayExecutor:
                         result = _failed(job, self._reason(exc, starts.get(job.id, []), job.max_retries))
                     drain()
                     yield job, result
+                yield from self._expire(ray, pending, started_at, starts)
         finally:
             for ref in pending:
                 ray.cancel(ref, force=True)
@@ -241,6 +247,21 @@ class RayExecutor:
                 if self.started:
                     ray.shutdown()
                     self.started = False
+
+    @staticmethod
+    def _expire(ray, pending: dict, started_at: dict[str, float], starts: dict[str, list[str]]
+                ) -> Iterator[tuple[GroupJob, GroupResult]]:
+        """Stop (force-cancel, never retried) every group whose attempt ran past its timeout, counted
+        from the attempt's start on its worker as the local executor counts it."""
+        now = time.monotonic()
+        for ref, job in list(pending.items()):
+            began = started_at.get(job.id)
+            if job.timeout and began is not None and now - began > job.timeout:
+                ray.cancel(ref, force=True)
+                del pending[ref]
+                where = starts[job.id][-1]
+                yield job, _failed(job, f"the group ran past its timeout of {job.timeout:g} s and was "
+                                        f"stopped (ray worker on {where})")
 
     def _reason(self, exc: Exception, starts: list[str], max_retries: int) -> str:
         name = type(exc).__name__

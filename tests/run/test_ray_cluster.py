@@ -1,5 +1,7 @@
 """The ray executor on a real Ray cluster: a head and one more node on loopback, one CPU each.
 
+Part of the test suite (CI runs it); ``tox -e cluster`` runs this file alone.
+
 The tests start the cluster with ``ray start`` (its temp dir short, under /tmp: Ray's unix sockets
 allow ~107 characters) and end only the processes of that cluster. Each test drives the command line
 as a user would: ``qarl-bench run ... --executor ray --address ...``.
@@ -27,6 +29,10 @@ import pytest
 pytest.importorskip("ray")
 
 ROOT = Path(__file__).resolve().parents[2]
+# About a minute and a half on 2 idle cores, three minutes with a second copy of the suite beside it;
+# QARL_BENCH_CLUSTER_TESTS=0 leaves the cluster out (the unit tests below still run).
+SKIP_CLUSTER = pytest.mark.skipif(os.environ.get("QARL_BENCH_CLUSTER_TESTS") == "0",
+                                  reason="QARL_BENCH_CLUSTER_TESTS=0: the two-node Ray cluster is left out")
 RAY = Path(sys.executable).with_name("ray")
 
 
@@ -289,8 +295,35 @@ class Killer(threading.Thread):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("QARL_BENCH_CLUSTER_TESTS") != "1",
-                    reason="starts a two-node Ray cluster (minutes): tox -e cluster")
+@SKIP_CLUSTER
+@pytest.mark.timeout(900)
+def test_the_smoke_profile_on_the_cluster_stores_what_the_local_executor_stores(cluster, tmp_path):
+    """Same trial ids, same numbers (CPU), whichever executor ran them; a second run executes nothing."""
+    from qarl_bench.suite.resolve import resolve_file
+
+    address, env = cluster
+    mujoco = ROOT / "suites" / "mujoco.yaml"
+    runs = {"local": tmp_path / "local", "ray": tmp_path / "ray"}
+    local = qarl(["run", str(mujoco), "--profile", "smoke", "--out", str(runs["local"]), "--plain",
+                  "--executor", "local", "--jobs", "2"], env, tmp_path)
+    assert local.returncode == 0, local.stderr
+    ray = qarl(["run", str(mujoco), "--profile", "smoke", "--out", str(runs["ray"]), "--plain",
+                "--executor", "ray", "--address", address], env, tmp_path)
+    assert ray.returncode == 0, ray.stderr
+    trials = resolve_file(mujoco, profile="smoke").trials
+    assert len(trials) == 4
+    for trial in trials:
+        stored = {name: rows(run, trial.id) for name, run in runs.items()}
+        assert stored["ray"]["trial"][0][1] == "done", stored["ray"]["trial"]
+        assert stored["ray"]["curves"] and stored["ray"]["evaluations"]
+        assert stored["ray"] == stored["local"], trial.id
+    again = qarl(["run", str(mujoco), "--profile", "smoke", "--out", str(runs["ray"]), "--plain",
+                  "--executor", "ray", "--address", address], env, tmp_path)
+    assert again.returncode == 0 and "4 already complete, nothing to do" in again.stdout, again.stdout
+
+
+@pytest.mark.slow
+@SKIP_CLUSTER
 @pytest.mark.timeout(1800)  # its waits end it sooner; a loaded machine may take minutes per process
 def test_killed_driver_and_killed_workers_on_a_two_node_cluster(cluster, reference, tmp_path, capsys,
                                                                 monkeypatch):
@@ -342,9 +375,12 @@ def test_killed_driver_and_killed_workers_on_a_two_node_cluster(cluster, referen
     failed = rows(run, trials[1].id)["trial"][0]
     assert failed[1] == "failed" and "the Ray worker running this group died 2 time(s)" in failed[2]
     assert "max_retries 1" in failed[2]
+    attempts_a, attempts_b = attempts(a), attempts(b)
 
     assert main(command) == 1  # the failed trial stays failed until --rerun-failed
-    assert "0 trial(s) executed, 0 done, 1 failed, 2 already complete" in capsys.readouterr().out
+    again = capsys.readouterr().out
+    assert "2 already complete, nothing to do; 1 failed before (retry with --rerun-failed)" in again
+    assert attempts(a) == attempts_a and attempts(b) == attempts_b  # nothing ran: no task started
 
 
 def test_a_worker_that_cannot_see_the_run_folder_fails_at_once(tmp_path):
