@@ -7,6 +7,12 @@ One player with the dimensions of cheetah-run (17 observations, 6 actions), batc
 of 10,000 random transitions, learned temperature: exactly ``SAC.update`` with its critic, actor and
 temperature steps. The K values are timed in interleaved rounds (round-robin windows in one process),
 so that a neighbour's load falls on all of them alike; each figure is the median over its windows.
+
+Share of peak: the FLOPs of one update are counted by ``torch.utils.flop_counter.FlopCounterMode``
+(2 m n k per matrix product that the update runs, backward included, weight gradients skipped where
+the update skips them; the width-one output layers and all elementwise work count nothing), and the
+core's peak is the best rate of a one-thread fp32 square matmul of size 256 to 2048 measured in the
+same process (``matmul_peak``).
 """
 
 from __future__ import annotations
@@ -41,11 +47,39 @@ def make_player(k: int, hidden, precision: str = "fp32", obs_dim: int = OBS_DIM,
     return player
 
 
+def update_flops(player) -> int:
+    """Matrix-product FLOPs of one ``player.update()`` (forward and backward)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        player.update()
+    return counter.get_total_flops()
+
+
+def matmul_peak(window: float = 1.0, sizes=(256, 512, 1024, 2048)) -> dict:
+    """One thread's fp32 matmul rate, GFLOP per CPU-second, by square size; ``best`` is the peak."""
+    import torch
+
+    rates = {}
+    for n in sizes:
+        a, b = torch.randn(n, n), torch.randn(n, n)
+        out = torch.empty(n, n)
+        torch.mm(a, b, out=out)
+        clock, count = Clock().start(), 0
+        while clock.read()[0] < window:
+            torch.mm(a, b, out=out)
+            count += 1
+        rates[str(n)] = 2 * n**3 * count / clock.read()[0] / 1e9
+    return {"gflop_per_s": rates, "best": max(rates.values())}
+
+
 def bare(quick: bool = False, ks=(1, 4, 8), hidden=(256, 256), precision: str = "fp32",
          rounds: int | None = None, window: float | None = None, batch_size: int = 256) -> dict:
     rounds = rounds or (2 if quick else 5)
     window = window or (0.3 if quick else 1.0)
     players = {k: make_player(k, hidden, precision, batch_size=batch_size) for k in ks}
+    flops = {k: update_flops(player) for k, player in players.items()}
+    peak = matmul_peak(0.3 if quick else 1.0)
     cpu_rates: dict[int, list[float]] = {k: [] for k in ks}
     wall_rates: dict[int, list[float]] = {k: [] for k in ks}
     for _ in range(rounds):
@@ -57,12 +91,21 @@ def bare(quick: bool = False, ks=(1, 4, 8), hidden=(256, 256), precision: str = 
             cpu, wall = clock.read()
             cpu_rates[k].append(n * k / cpu)
             wall_rates[k].append(n * k / wall)
+    seed_rates = {
+        str(k): {"cpu": statistics.median(cpu_rates[k]), "wall": statistics.median(wall_rates[k]),
+                 "cpu_best": max(cpu_rates[k])}
+        for k in ks
+    }
     return {
         "hidden": list(hidden), "precision": precision, "batch_size": batch_size,
         "rounds": rounds, "window_s": window,
-        "seed_updates_per_s": {
-            str(k): {"cpu": statistics.median(cpu_rates[k]), "wall": statistics.median(wall_rates[k]),
-                     "cpu_best": max(cpu_rates[k])}
+        "seed_updates_per_s": seed_rates,
+        "matmul_peak": peak,
+        # per update of K seeds: its FLOPs, the rate it ran at and that rate's share of the peak
+        "flops": {
+            str(k): {"per_update": flops[k],
+                     "gflop_per_s": flops[k] * seed_rates[str(k)]["cpu"] / k / 1e9,
+                     "share_of_peak": flops[k] * seed_rates[str(k)]["cpu"] / k / 1e9 / peak["best"]}
             for k in ks
         },
     }

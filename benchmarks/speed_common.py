@@ -22,10 +22,14 @@ from dataclasses import dataclass
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
+# SBX (JAX): the CPU backend with one compute thread, as the peers and qarl-bench run (set before jax
+# is imported; XLA's Eigen pool is otherwise as wide as the machine)
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 
 RESULT_PREFIX = "RESULT "
-SB3_MISSING = ("Stable-Baselines3 is not installed: the peer measurement needs it "
-               "(pip install -e '.[bench]', or pip install stable-baselines3 psutil)")
+SB3_MISSING = ("Stable-Baselines3 or SBX is not installed: the peer measurement needs both "
+               "(pip install -e '.[bench]', or pip install stable-baselines3 sbx-rl psutil)")
 
 
 def one_thread() -> None:
@@ -101,6 +105,14 @@ def require_sb3():
     except ImportError:
         raise SystemExit(SB3_MISSING) from None
     return stable_baselines3
+
+
+def require_sbx():
+    try:
+        import sbx
+    except ImportError:
+        raise SystemExit(SB3_MISSING) from None
+    return sbx
 
 
 def emit(result: dict) -> None:

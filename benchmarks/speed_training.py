@@ -1,11 +1,13 @@
 """Training throughput on dm_control cheetah-run at one gradient step per env step: qarl-bench SAC and
-QARL (both players), and the peer, Stable-Baselines3's SAC, with the same settings.
+QARL (both players), and the peers, Stable-Baselines3's SAC and SBX's (its JAX port), with the same
+settings.
 
     python benchmarks/speed_training.py side_by_side [--quick] [ks=[1,8]] [bf16_ks=[8]] [with_sb3=false]
+        [with_sbx=false]
     python benchmarks/speed_training.py sac  [--quick] [k=8]      # one K alone
     python benchmarks/speed_training.py qarl [--quick] [k=8]
 
-Settings of all three (SB3's defaults where it has them): 2 x 256 ReLU networks, Adam 3e-4, batch 256,
+Settings of all (SB3's defaults where it has them): 2 x 256 ReLU networks, Adam 3e-4, batch 256,
 tau 0.005, gamma 0.99, one gradient step per env step (``update_every`` 1), initial temperature 1.0
 learned toward -dim(A), 1,000 uniform-random warm-up steps before learning starts (SAC), 500-step
 episodes, one torch thread. QARL: the adversary phase, then the protagonist phase, 500 steps each per
@@ -13,8 +15,10 @@ iteration, each player learning from its 500th transition on; the adversary's te
 the self-paced curriculum, the protagonist learns its own.
 
 The clock covers only steps at which the learner updates, after learning started: whole
-``train_iteration`` calls (everything the agent does) and SB3's ``learn`` continued for one episode.
-``side_by_side`` alternates SB3 and qarl-bench SAC at each K in one process, window by window.
+``train_iteration`` calls (everything the agent does) and SB3's or SBX's ``learn`` continued for one
+episode. ``side_by_side`` alternates SB3, SBX and qarl-bench SAC at each K in one process, window by
+window. SBX runs on JAX's CPU backend with one compute thread (``speed_common``); its update is
+compiled by XLA once, before the timed windows.
 Figures are seed-steps per second: env steps summed over the K seeds.
 """
 
@@ -26,7 +30,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from speed_common import Clock, rates, require_sb3, worker_main  # noqa: E402
+from speed_common import Clock, rates, require_sb3, require_sbx, worker_main  # noqa: E402
 
 TASK, HORIZON = "cheetah-run", 500
 SB3_LIKE = dict(hidden=(256, 256), actor_lr=3e-4, critic_lr=3e-4, temperature_lr=3e-4,
@@ -98,10 +102,20 @@ def qarl(quick: bool = False, k: int = 1, measured: int | None = None,
     return out
 
 
-def _sb3_model(horizon: int, learning_starts: int):
-    require_sb3()
-    from stable_baselines3 import SAC
+def _peer_model(peer: str, horizon: int, learning_starts: int):
+    """SB3's or SBX's SAC on the task, with the settings above (their ``ent_coef="auto"`` starts the
+    temperature at 1.0 and targets -dim(A), as qarl-bench does)."""
+    if peer == "sbx":
+        require_sb3()
+        require_sbx()
+        from sbx import SAC
 
+        device = {}
+    else:
+        require_sb3()
+        from stable_baselines3 import SAC
+
+        device = {"device": "cpu"}
     from qarl_bench.envs import load
     from qarl_bench.envs.views import ProtagonistView
 
@@ -109,12 +123,12 @@ def _sb3_model(horizon: int, learning_starts: int):
     return SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=1_000_000,
                learning_starts=learning_starts, batch_size=256, tau=0.005, gamma=0.99,
                train_freq=1, gradient_steps=1, ent_coef="auto",
-               policy_kwargs=dict(net_arch=[256, 256]), device="cpu", seed=0, verbose=0)
+               policy_kwargs=dict(net_arch=[256, 256]), seed=0, verbose=0, **device)
 
 
 def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: int | None = None,
-                 overrides: dict | None = None, bf16_ks=()) -> dict:
-    """SB3 SAC and qarl-bench SAC at each K in one process, in interleaved windows of one episode
+                 overrides: dict | None = None, bf16_ks=(), with_sbx: bool = False) -> dict:
+    """SB3 SAC, SBX SAC and qarl-bench SAC at each K in one process, in interleaved windows of one episode
     (500 env steps per seed), so that whatever load the machine carries falls on all alike; each
     figure is the median over ``rounds`` windows."""
     import statistics
@@ -129,10 +143,10 @@ def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: 
     warm = -(-settings["learning_starts"] // horizon)  # untimed episodes before learning starts
     rounds = rounds or (1 if quick else 3)
     windows = {}
-    if with_sb3:
-        model = _sb3_model(horizon, settings["learning_starts"])
-        model.learn(warm * horizon)
-        windows["sb3 sac"] = (1, lambda: model.learn(horizon, reset_num_timesteps=False))
+    for peer in [p for p, wanted in (("sb3", with_sb3), ("sbx", with_sbx)) if wanted]:
+        model = _peer_model(peer, horizon, settings["learning_starts"])
+        model.learn(warm * horizon + horizon)  # the warm-up, then an episode that compiles SBX's update
+        windows[f"{peer} sac"] = (1, lambda model=model: model.learn(horizon, reset_num_timesteps=False))
     for k, precision in [(k, "fp32") for k in ks] + [(k, "bf16") for k in bf16_ks]:
         params = SACAlgorithmParams(**settings, precision=precision)
         agent = SACAgent(params, _context(k, warm + rounds, 1, horizon))
@@ -159,6 +173,12 @@ def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: 
 
         out["stable_baselines3"] = stable_baselines3.__version__
         out["torch_threads"] = torch.get_num_threads()
+    if with_sbx:
+        import jax
+        import sbx
+
+        out["sbx"] = sbx.__version__
+        out["jax"] = jax.__version__
     return out
 
 

@@ -38,23 +38,35 @@ class SeedAdam:
     multiple keeps every element in the same lane of the vector loop whatever k is; those go to the
     fused kernel, the rest to the single-tensor kernel, whose elementwise operations round the same
     on either path. The split depends only on the per-member shape, never on k.
+
+    ``step`` and ``zero_grad`` call the kernels of ``torch.optim.Adam`` directly, with its state and
+    its arithmetic (the same numbers to the bit: tests/sac/test_seed_adam.py), but without its
+    per-call machinery (hooks, profiler regions, argument grouping), which took a third of the
+    Python time of an update at K = 1. The ``torch.optim.Adam`` objects hold the state, so
+    checkpoints keep their format.
     """
 
     def __init__(self, params: Iterable[torch.nn.Parameter], k: int, lr: float):
         params = list(params)
         fused = [p for p in params if (p.numel() // k) % FUSED_SLAB == 0]
         plain = [p for p in params if (p.numel() // k) % FUSED_SLAB != 0]
+        self.params = params
         self.optimizers = [torch.optim.Adam(fused, lr=lr, fused=True)] if fused else []
         if plain:
             self.optimizers.append(torch.optim.Adam(plain, lr=lr, foreach=False))
 
     def zero_grad(self, set_to_none: bool = True) -> None:
-        for opt in self.optimizers:
-            opt.zero_grad(set_to_none=set_to_none)
+        if not set_to_none:
+            for opt in self.optimizers:
+                opt.zero_grad(set_to_none=False)
+            return
+        for p in self.params:
+            p.grad = None
 
     def step(self) -> None:
         for opt in self.optimizers:
-            opt.step()
+            for group in opt.param_groups:
+                _adam_group(opt, group)
 
     def state_dict(self) -> dict[str, Any]:
         return {"optimizers": [opt.state_dict() for opt in self.optimizers]}
@@ -62,6 +74,51 @@ class SeedAdam:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         for opt, s in zip(self.optimizers, state["optimizers"], strict=True):
             opt.load_state_dict(s)
+
+
+def _adam_group(opt: torch.optim.Adam, group: dict[str, Any]) -> None:
+    """``opt.step()`` for one parameter group of plain Adam (no weight decay, amsgrad, maximize or
+    capturable): torch.optim.adam's ``_fused_adam`` or ``_single_tensor_adam``, operation for
+    operation, including its lazy state initialisation."""
+    if group["weight_decay"] or group["amsgrad"] or group["maximize"] or group["capturable"]:
+        raise ValueError("SeedAdam runs plain Adam only")
+    params, grads, exp_avgs, exp_avg_sqs, steps = [], [], [], [], []
+    fused = bool(group["fused"])
+    for p in group["params"]:
+        if p.grad is None:
+            continue
+        state = opt.state[p]
+        if len(state) == 0:
+            state["step"] = (torch.zeros((), dtype=torch.float32, device=p.device) if fused
+                             else torch.tensor(0.0, dtype=torch.float32))
+            state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+            state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+        params.append(p)
+        grads.append(p.grad)
+        exp_avgs.append(state["exp_avg"])
+        exp_avg_sqs.append(state["exp_avg_sq"])
+        steps.append(state["step"])
+    if not params:
+        return
+    lr, eps = group["lr"], group["eps"]
+    beta1, beta2 = group["betas"]
+    if fused:
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, lr=lr,
+                           beta1=beta1, beta2=beta2, weight_decay=0.0, eps=eps, maximize=False,
+                           grad_scale=None, found_inf=None)
+        return
+    with torch.no_grad():
+        for param, grad, exp_avg, exp_avg_sq, step_t in zip(params, grads, exp_avgs, exp_avg_sqs, steps,
+                                                            strict=True):
+            step_t += 1
+            exp_avg.lerp_(grad, 1 - beta1)
+            exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+            step = step_t.item()
+            step_size = lr / (1 - beta1**step)
+            bias_correction2_sqrt = (1 - beta2**step) ** 0.5
+            denom = (exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
+            param.addcdiv_(exp_avg, denom, value=-step_size)
 
 
 class SAC:
@@ -100,6 +157,8 @@ class SAC:
         self.actor.to(self.device)
         self.critic.to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self._critic_params = list(self.critic.parameters())
+        self._target_params = list(self.critic_target.parameters())
         self.log_temperature = torch.nn.Parameter(
             torch.full((k,), math.log(params.initial_temperature), device=self.device)
         )
@@ -171,14 +230,13 @@ class SAC:
         # The actor step leaves the critic as it is: the targets follow it now, while the new
         # weights are still in cache, rather than after the actor's pass has evicted them.
         with torch.no_grad():
-            torch._foreach_lerp_(
-                list(self.critic_target.parameters()), list(self.critic.parameters()), p.tau
-            )
+            torch._foreach_lerp_(self._target_params, self._critic_params, p.tau)
         self._log("loss/critic", critic_loss.detach())
         self._log("q", q.detach().mean(dim=(1, 2)))
 
         if actor:
-            self.critic.requires_grad_(False)
+            for param in self._critic_params:
+                param.requires_grad_(False)
             with self.autocast():
                 action, log_prob = self.actor.sample(batch.obs, noise_now)
                 q_new = self.critic(batch.obs, action).min(dim=1).values
@@ -186,13 +244,14 @@ class SAC:
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.sum().backward()
             self.actor_opt.step()
-            self.critic.requires_grad_(True)
+            for param in self._critic_params:
+                param.requires_grad_(True)
             log_prob = log_prob.detach()
             if self.learn_temperature:
                 gap = (log_prob + self.target_entropy).mean(dim=1)
-                temperature_loss = -(self.log_temperature * gap).sum()
-                self.temperature_opt.zero_grad(set_to_none=True)
-                temperature_loss.backward()
+                # the gradient of the loss -(log_temperature * gap).sum() is -gap: set, not
+                # back-propagated (the same number, without a third backward pass per update)
+                self.log_temperature.grad = torch.neg(gap)
                 self.temperature_opt.step()
             self._log("loss/actor", actor_loss.detach())
             self._log("entropy", -log_prob.mean(dim=1))
