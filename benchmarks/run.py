@@ -11,8 +11,9 @@ Measurements (each in processes of its own, one torch thread each, at most ``--j
   and K = 1, 4, 8 with the paper's 3 x 256 networks (``speed_bare.py``);
 - ``training``: qarl-bench SAC and QARL (both players) on cheetah-run at one gradient step per env
   step, K = 1 and K = 8 (``speed_training.py``);
-- ``peer``: Stable-Baselines3 SAC on the same task with the same settings, in one process with
-  qarl-bench SAC at K = 1 and 8, alternating episode by episode;
+- ``peer``: Stable-Baselines3 SAC and SBX SAC (its JAX port, one XLA thread) on the same task with
+  the same settings, in one process with qarl-bench SAC at K = 1 and 8, alternating episode by
+  episode;
 - ``paper``: QARL at the paper's settings on cartpole-swingup, K = 1 and K = 8, throughput and
   resident memory over at least 50,000 gradient steps (``speed_paper.py``);
 - ``overhead``: a ``qarl-bench run`` trial against the same agent trained directly, and the
@@ -20,8 +21,8 @@ Measurements (each in processes of its own, one torch thread each, at most ``--j
 
 All rates are per core: steps summed over the K seeds of a process, per second of that process's CPU
 time (a single-threaded process uses one core); wall-clock rates are kept in the JSON. The printout
-ends with the ratios (qarl-bench / SB3, training / bare, against the authors' implementation) and
-which targets of the speed issue hold.
+ends with the ratios (qarl-bench / SBX and / SB3, training / bare, the bare update's share of the
+measured matmul peak, against the authors' implementation) and which targets hold.
 """
 
 from __future__ import annotations
@@ -61,15 +62,28 @@ class Job:
         return cmd
 
 
-def plan(only: set[str]) -> list[list[Job]]:
-    """Groups of jobs, run one group after another; inside a group up to --jobs at a time."""
+def native_bf16() -> bool:
+    """Whether this CPU computes bf16 in hardware (AVX512-BF16 or AMX); without it bf16 matmuls are
+    emulated, about 10x slower than fp32 (measured on an AVX2-only AMD EPYC: 3.2 bare updates/s)."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return True  # not Linux: measure it
+    return any(f in flags.split() for f in ("avx512_bf16", "amx_bf16"))
+
+
+def plan(only: set[str], bf16: bool = True) -> list[list[Job]]:
+    """Groups of jobs, run one group after another; inside a group up to --jobs at a time. Without
+    ``bf16`` (no native bf16) the bf16 training and paper runs are left out (the bare bf16 update,
+    a few seconds, still says how slow it is)."""
     throughput = []
     if "bare" in only:
         throughput += [Job("bare 2x256 fp32", "speed_bare.py", "bare", {"ks": [1, 2, 4, 8]})]
     if "peer" in only or "training" in only:
         # SB3 and qarl-bench SAC at K = 1 and 8 alternate in one process: the ratios' figures
         throughput += [Job("sac side by side", "speed_training.py", "side_by_side",
-                           {"with_sb3": "peer" in only, "bf16_ks": [1, 8]})]
+                           {"with_sb3": "peer" in only, "with_sbx": "peer" in only,
+                            "bf16_ks": [1, 8] if bf16 else []})]
     if "bare" in only:
         throughput += [
             Job("bare 3x256 fp32", "speed_bare.py", "bare", {"ks": [1, 4, 8], "hidden": [256] * 3}),
@@ -83,8 +97,8 @@ def plan(only: set[str]) -> list[list[Job]]:
                        Job("curriculum", "speed_overhead.py", "curriculum")])
     if "paper" in only:
         groups.append([Job(f"paper K={k}", "speed_paper.py", "paper", {"k": k}) for k in (1, 8)]
-                      + [Job("paper K=8 bf16", "speed_paper.py", "paper",
-                             {"k": 8, "overrides": {"precision": "bf16"}})])
+                      + ([Job("paper K=8 bf16", "speed_paper.py", "paper",
+                              {"k": 8, "overrides": {"precision": "bf16"}})] if bf16 else []))
     return groups
 
 
@@ -142,6 +156,14 @@ def _train(results, name):
     return r["seed_steps_per_s"]["cpu"] if _ok(r) else None
 
 
+def _shares(results, name) -> dict[int, float]:
+    """The bare update's matmul FLOP rate as a share of the measured one-thread matmul peak, by K."""
+    r = results.get(name)
+    if not _ok(r) or "flops" not in r:
+        return {}
+    return {int(k): v["share_of_peak"] for k, v in r["flops"].items()}
+
+
 def _fmt(x, digits=1):
     return "-" if x is None else f"{x:.{digits}f}"
 
@@ -154,7 +176,7 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
     lines = [f"machine: {machine['cpu']}, {machine['cores']} cores, torch {machine['torch']} "
              f"({machine['capability']}), one torch thread per process",
              "rates: per core = summed over a process's K seeds, per second of its CPU time"]
-    sb3 = _train(results, "sb3 sac")
+    sb3, sbx = _train(results, "sb3 sac"), _train(results, "sbx sac")
     rows = []
     if any(n.startswith("bare") for n in results):
         lines.append("\nbare SAC update (batch 256; cheetah-run dims 17 -> 6), seed-updates/s:")
@@ -163,6 +185,11 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
             if name in results:
                 figures = "  ".join(f"K={k}: {_fmt(_bare(results, name, k))}" for k in ks)
                 lines.append(f"  {name[5:]:<10} {figures}")
+                shares = _shares(results, name)
+                if shares:
+                    peak = results[name]["matmul_peak"]["best"]
+                    lines.append(f"  {'':<10} share of the matmul peak ({peak:.1f} GFLOP/s, one thread): "
+                                 + "  ".join(f"K={k}: {v:.0%}" for k, v in shares.items()))
     training = [n for n in ("sac K=1", "sac K=8", "sac K=1 bf16", "sac K=8 bf16", "qarl K=1", "qarl K=8")
                 if _train(results, n) is not None]
     if training or sb3 is not None:
@@ -171,10 +198,12 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
             k = int(name.split("=")[1].split()[0])
             rate = _train(results, name)
             bare = _bare(results, "bare 2x256 bf16" if name.endswith("bf16") else "bare 2x256 fp32", k)
-            lines.append(f"  qarl-bench {name:<14} {_fmt(rate):>7}   / SB3 {_fmt(_ratio(rate, sb3), 2):>5}"
+            lines.append(f"  qarl-bench {name:<14} {_fmt(rate):>7}   / SBX {_fmt(_ratio(rate, sbx), 2):>5}"
+                         f"   / SB3 {_fmt(_ratio(rate, sb3), 2):>5}"
                          f"   training / bare {_fmt(_ratio(rate, bare), 2):>5}")
-        lines.append(f"  SB3 SAC                   {_fmt(sb3):>7}   (SB3 and qarl-bench SAC alternate in "
-                     "one process)")
+        lines.append(f"  SBX SAC (JAX)             {_fmt(sbx):>7}   / SB3 {_fmt(_ratio(sbx, sb3), 2):>5}")
+        lines.append(f"  SB3 SAC                   {_fmt(sb3):>7}   (SB3, SBX and qarl-bench SAC alternate "
+                     "in one process)")
     papers = [n for n in ("paper K=1", "paper K=8", "paper K=8 bf16") if n in results]
     if papers:
         lines.append(f"\nQARL at the paper's settings on cartpole-swingup (authors: "
@@ -257,13 +286,18 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
             f"{share:+.2%} in the 2nd half, {r['rss_late_growth_kib_per_1000_updates']:+.1f} KiB/1000 upd.")
         rows.append((f"QARL paper memory flat, {name}", text, None if share is None else share < 0.01))
     s1, s8 = _train(results, "sac K=1"), _train(results, "sac K=8")
-    check("SAC K=1 >= 1.2x SB3", _ratio(s1, sb3), 1.2, f"{_fmt(_ratio(s1, sb3), 2)} x")
+    check("SAC K=1 >= 1.2x SBX", _ratio(s1, sbx), 1.2, f"{_fmt(_ratio(s1, sbx), 2)} x")
+    check("SAC K=1 >= 1.5x SB3", _ratio(s1, sb3), 1.5, f"{_fmt(_ratio(s1, sb3), 2)} x")
     b1 = _bare(results, "bare 2x256 fp32", 1)
     check("SAC K=1 >= 85% of bare", _ratio(s1, b1), 0.85, f"{_fmt(_ratio(s1, b1), 2)}")
+    check("SAC K=8 >= 1.3x SBX (fp32)", _ratio(s8, sbx), 1.3, f"{_fmt(_ratio(s8, sbx), 2)} x")
     check("SAC K=8 >= 2x SB3 (fp32)", _ratio(s8, sb3), 2.0, f"{_fmt(_ratio(s8, sb3), 2)} x")
     b8 = _train(results, "sac K=8 bf16")
     check("SAC K=8 >= 3x SB3 with bf16", _ratio(b8, sb3), 3.0,
           f"{_fmt(_ratio(b8, sb3), 2)} x (speed; learning check: README)")
+    share1 = _shares(results, "bare 2x256 fp32").get(1)
+    check("bare update K=1 >= 80% of peak", share1, 0.8,
+          "-" if share1 is None else f"{share1:.0%} of the one-thread matmul peak")
     if _ok(fw):
         # the verdict is for a trial of the paper's length when the fixed and per-iteration costs
         # were both measured (full run), else for the short trial that was run (--quick)
@@ -309,16 +343,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     only = set(args.only or MEASUREMENTS)
     if "peer" in only:
-        try:
-            import stable_baselines3  # noqa: F401
-        except ImportError:
+        import importlib.util
+
+        if not all(importlib.util.find_spec(m) for m in ("stable_baselines3", "sbx")):
             print(f"error: {SB3_MISSING}", file=sys.stderr)
             return 2
     machine = machine_info()
     start = time.perf_counter()
     print(f"qarl-bench speed benchmark ({'quick' if args.quick else 'full'}): "
           f"{', '.join(m for m in MEASUREMENTS if m in only)}; {args.jobs} at a time", flush=True)
-    results = run_groups(plan(only), args.quick, max(1, args.jobs), lambda s: print(s, flush=True))
+    bf16 = native_bf16()
+    if not bf16:
+        print("this CPU has no native bf16: the bf16 training and paper runs are left out", flush=True)
+    results = run_groups(plan(only, bf16), args.quick, max(1, args.jobs), lambda s: print(s, flush=True))
     text, rows = report(results, machine)
     elapsed = time.perf_counter() - start
     print("\n" + text + f"\n\n(benchmark wall time {elapsed / 60:.1f} min)")

@@ -298,7 +298,8 @@ class Killer(threading.Thread):
 @SKIP_CLUSTER
 @pytest.mark.timeout(900)
 def test_the_smoke_profile_on_the_cluster_stores_what_the_local_executor_stores(cluster, tmp_path):
-    """Same trial ids, same numbers (CPU), whichever executor ran them; a second run executes nothing."""
+    """Same trial ids, same numbers (CPU), whichever executor ran them (the next test runs a command
+    a second time and checks that it executes nothing)."""
     from qarl_bench.suite.resolve import resolve_file
 
     address, env = cluster
@@ -317,9 +318,6 @@ def test_the_smoke_profile_on_the_cluster_stores_what_the_local_executor_stores(
         assert stored["ray"]["trial"][0][1] == "done", stored["ray"]["trial"]
         assert stored["ray"]["curves"] and stored["ray"]["evaluations"]
         assert stored["ray"] == stored["local"], trial.id
-    again = qarl(["run", str(mujoco), "--profile", "smoke", "--out", str(runs["ray"]), "--plain",
-                  "--executor", "ray", "--address", address], env, tmp_path)
-    assert again.returncode == 0 and "4 already complete, nothing to do" in again.stdout, again.stdout
 
 
 @pytest.mark.slow
