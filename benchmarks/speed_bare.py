@@ -79,7 +79,7 @@ def bare(quick: bool = False, ks=(1, 4, 8), hidden=(256, 256), precision: str = 
     window = window or (0.3 if quick else 1.0)
     players = {k: make_player(k, hidden, precision, batch_size=batch_size) for k in ks}
     flops = {k: update_flops(player) for k, player in players.items()}
-    peak = matmul_peak(0.3 if quick else 1.0)
+    peak = matmul_peak(min(window, 1.0))
     cpu_rates: dict[int, list[float]] = {k: [] for k in ks}
     wall_rates: dict[int, list[float]] = {k: [] for k in ks}
     for _ in range(rounds):

@@ -25,6 +25,26 @@ def test_bare_rates_every_k_in_interleaved_rounds():
     assert set(out["seed_updates_per_s"]) == {"1", "2"}
     for figures in out["seed_updates_per_s"].values():
         assert figures["cpu"] > 0 and figures["wall"] > 0 and figures["cpu_best"] >= figures["cpu"]
+    # FLOPs counted per update of K seeds: 2 m n k for every matrix product the update runs
+    assert out["flops"]["2"]["per_update"] == 2 * out["flops"]["1"]["per_update"] > 0
+    assert out["matmul_peak"]["best"] == max(out["matmul_peak"]["gflop_per_s"].values()) > 0
+    assert 0 < out["flops"]["1"]["share_of_peak"] < 2
+
+
+def test_update_flops_count_the_products_of_one_update():
+    player = speed_bare.make_player(1, [16, 16], batch_size=8)
+    b, o, a, h = 8, speed_bare.OBS_DIM, speed_bare.ACT_DIM, 16
+    actor = o * h + h * h + h * 2 * a  # macs of one row through the actor
+    critic = (o + a) * h + h * h  # one critic without its width-one output layer
+    expected = 2 * b * (
+        actor  # next actions (no grad)
+        + 2 * critic  # target twins (no grad)
+        + 2 * critic + 2 * critic + 2 * h * h  # twins: forward, weight grads, input grads of layer 2
+        + actor + 2 * critic  # actor forward, twins at the new action
+        + 2 * (h * h + (o + a) * h)  # twins' input grads down to the action (no weight grads)
+        + actor + (h * h + h * 2 * a)  # actor weight grads, input grads of its layers 2 and 3
+    )
+    assert speed_bare.update_flops(player) == expected
 
 
 def test_training_clock_covers_only_learning_iterations():
@@ -93,7 +113,7 @@ def _fake_results(sac8=150.0, sb3=60.0, growth=0.0):
     return {
         "bare 2x256 fp32": bare({"1": 100.0, "4": 120.0, "8": 130.0}),
         "bare 2x256 bf16": bare({"1": 60.0, "8": 70.0}),
-        "sb3 sac": train(sb3), "sac K=1": train(80.0), "sac K=8": train(sac8),
+        "sb3 sac": train(sb3), "sbx sac": train(70.0), "sac K=1": train(80.0), "sac K=8": train(sac8),
         "sac K=8 bf16": train(170.0),
         "paper K=1": paper(180.0), "paper K=8": paper(200.0),
     }
@@ -107,7 +127,10 @@ def _verdicts(results):
 def test_report_judges_the_targets_from_the_figures():
     verdicts = _verdicts(_fake_results())
     assert verdicts["SAC K=8 >= 2x SB3 (fp32)"] is True  # 150 / 60
-    assert verdicts["SAC K=1 >= 1.2x SB3"] is True  # 80 / 60
+    assert verdicts["SAC K=8 >= 1.3x SBX (fp32)"] is True  # 150 / 70
+    assert verdicts["SAC K=1 >= 1.5x SB3"] is False  # 80 / 60
+    assert verdicts["SAC K=1 >= 1.2x SBX"] is False  # 80 / 70
+    assert verdicts["bare update K=1 >= 80% of peak"] is None  # no FLOP count in these figures
     assert verdicts["SAC K=1 >= 85% of bare"] is False  # 80 / 100
     assert verdicts["QARL paper, K=1 >= 1.5x authors"] is True  # 180 / 89
     assert verdicts["QARL paper, K=8 >= 3x authors"] is False  # 200 / 89
@@ -116,6 +139,11 @@ def test_report_judges_the_targets_from_the_figures():
     assert "framework overhead < 5%" not in verdicts  # not measured: no verdict at all
     worse = _verdicts(_fake_results(sac8=110.0, growth=400.0))  # 9.4 MiB in the 2nd half: 1.9%
     assert worse["SAC K=8 >= 2x SB3 (fp32)"] is False
+    assert worse["SAC K=8 >= 1.3x SBX (fp32)"] is True  # 110 / 70
+    results = _fake_results()
+    results["bare 2x256 fp32"]["flops"] = {"1": {"share_of_peak": 0.85}}
+    results["bare 2x256 fp32"]["matmul_peak"] = {"best": 50.0}
+    assert _verdicts(results)["bare update K=1 >= 80% of peak"] is True
     assert worse["QARL paper memory flat, K=8"] is False
 
 
@@ -136,7 +164,8 @@ def test_report_marks_what_was_not_measured():
     del results["sb3 sac"]
     results["paper K=8"] = {"failed": True, "error": "boom"}
     verdicts = _verdicts(results)
-    assert verdicts["SAC K=1 >= 1.2x SB3"] is None
+    assert verdicts["SAC K=1 >= 1.5x SB3"] is None
+    assert verdicts["SAC K=1 >= 1.2x SBX"] is False  # SBX was measured
     assert verdicts["QARL paper, K=8 >= 3x authors"] is None
 
 
@@ -151,10 +180,26 @@ def test_plan_picks_measurements_and_keeps_paper_runs_side_by_side():
     assert json.loads(command[-1].split("=", 1)[1]) == job.options[command[-1].split("=")[0]]
 
 
+def test_without_native_bf16_the_bf16_training_and_paper_runs_are_left_out():
+    names = [job.name for group in bench_run.plan({"paper", "bare", "peer"}, bf16=False) for job in group]
+    assert "paper K=8 bf16" not in names and "bare 2x256 bf16" in names  # the bare one takes seconds
+    side = next(job for group in bench_run.plan({"peer"}, bf16=False) for job in group
+                if job.name == "sac side by side")
+    assert side.options["bf16_ks"] == [] and side.options["with_sbx"] and side.options["with_sb3"]
+
+
 def test_missing_stable_baselines3_fails_with_one_clear_line(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import now raises ImportError
     assert bench_run.main(["--only", "peer"]) == 2
     err = capsys.readouterr().err
-    assert "Stable-Baselines3 is not installed" in err and len(err.strip().splitlines()) == 1
+    assert "Stable-Baselines3 or SBX is not installed" in err and len(err.strip().splitlines()) == 1
     with pytest.raises(SystemExit, match="Stable-Baselines3"):
         speed_common.require_sb3()
+
+
+def test_missing_sbx_fails_with_the_same_line(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "sbx", None)
+    assert bench_run.main(["--only", "peer"]) == 2
+    assert "Stable-Baselines3 or SBX is not installed" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="SBX"):
+        speed_common.require_sbx()
