@@ -22,7 +22,7 @@ import os
 import subprocess
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -51,23 +51,6 @@ class Video:
                 f": return {self.episode_return:.1f} over {self.frames} frames")
 
 
-def trial_from_config(config: dict[str, Any]):
-    """The frozen Trial a stored ``trials.config`` row was planned as."""
-    from qarl_bench.api import EnvironmentDecl
-    from qarl_bench.suite.plan import Trial
-
-    return Trial(
-        suite=config["suite"], profile=config["profile"],
-        environment=EnvironmentDecl.model_validate(config["environment"]),
-        algorithm=config["algorithm"], algorithm_label=config["algorithm_label"],
-        params=config["params"], curriculum=config["curriculum"],
-        curriculum_label=config["curriculum_label"], curriculum_params=config["curriculum_params"],
-        seed=config["seed"], budget=config["budget"], precision=config["precision"],
-        device="cpu", seed_batch=config.get("seed_batch", "auto"), evaluation=config["evaluation"],
-        report=config.get("report", {}),
-    )
-
-
 def _groups(run_dir: Path, wanted: Sequence[str] | None) -> list[tuple[list[Any], set[str]]]:
     """Finished trial groups (members in training order) and which of their trials to film."""
     from qarl_bench.store import Store
@@ -81,12 +64,15 @@ def _groups(run_dir: Path, wanted: Sequence[str] | None) -> list[tuple[list[Any]
     for tid in wanted or ():
         if tid not in known:
             raise UserError(f"{run_dir}: no finished trial {tid!r}")
+    from qarl_bench.suite.plan import Trial
+
     by_group: dict[str, list[Any]] = {}
     for r in rows:
         marker = run_dir / "trials" / r["id"] / "group.txt"
         if not marker.exists():
             continue
-        by_group.setdefault(marker.read_text().strip(), []).append(trial_from_config(json.loads(r["config"])))
+        trial = replace(Trial.from_json(json.loads(r["config"])), device="cpu")  # filmed on the CPU
+        by_group.setdefault(marker.read_text().strip(), []).append(trial)
     out = []
     for gid, members in sorted(by_group.items()):
         members.sort(key=lambda t: t.seed)  # the plan expands seeds in ascending order

@@ -13,7 +13,6 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from qarl_bench.api import EnvironmentDecl
 from qarl_bench.errors import UserError
 from qarl_bench.registry import Registry
 from qarl_bench.run.worker import GroupJob, run_group
@@ -32,34 +31,16 @@ class Verdict:
         return self.mismatch is None
 
 
-def trial_from_config(config: dict) -> Trial:
-    """The Trial a stored configuration (``trials.config``) describes; its id must come out the same."""
-    trial = Trial(
-        suite=config["suite"], profile=config["profile"],
-        environment=EnvironmentDecl.model_validate(config["environment"]),
-        algorithm=config["algorithm"], algorithm_label=config["algorithm_label"],
-        params=config["params"], curriculum=config["curriculum"],
-        curriculum_label=config["curriculum_label"], curriculum_params=config["curriculum_params"],
-        seed=config["seed"], budget=config["budget"], precision=config["precision"],
-        device=config["device"], seed_batch=config["seed_batch"], evaluation=config["evaluation"],
-        report=config.get("report", {}),
-    )
-    if trial.id != config["id"]:
-        raise UserError(f"trial {config['id']}: its stored configuration no longer gives its id "
-                        f"(this version computes {trial.id}); verify with the version that ran it")
-    return trial
-
-
 def group_of(run_dir: Path, trial_id: str, configs: dict[str, dict]) -> list[Trial]:
     """The trial and its batch mates (the trials trained in the same process), in seed order."""
     marker = run_dir / "trials" / trial_id / "group.txt"
     if not marker.exists():
-        return [trial_from_config(configs[trial_id])]
+        return [Trial.from_json(configs[trial_id])]
     group = marker.read_text().strip()
     mates = [tid for tid in configs
              if (run_dir / "trials" / tid / "group.txt").exists()
              and (run_dir / "trials" / tid / "group.txt").read_text().strip() == group]
-    return sorted((trial_from_config(configs[t]) for t in mates), key=lambda t: t.seed)
+    return sorted((Trial.from_json(configs[t]) for t in mates), key=lambda t: t.seed)
 
 
 def verify(run_dir: Path, trial_id: str, iterations: int | None = None,

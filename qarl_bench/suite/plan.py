@@ -9,7 +9,7 @@ from functools import cached_property
 from typing import Any
 
 from qarl_bench.api import EnvironmentDecl
-from qarl_bench.errors import Problem
+from qarl_bench.errors import Problem, UserError
 
 TRIAL_FORMAT = 1  # bump when the meaning of a stored trial changes
 
@@ -93,6 +93,25 @@ class Trial:
             "evaluation_id": self.evaluation_id,
             "report": self.report,
         }
+
+    @classmethod
+    def from_json(cls, config: dict[str, Any]) -> Trial:
+        """The Trial a stored configuration (``to_json``, the store's ``trials.config``) describes; its
+        id must come out the same, or this version would train something else under that id."""
+        trial = cls(
+            suite=config["suite"], profile=config["profile"],
+            environment=EnvironmentDecl.model_validate(config["environment"]),
+            algorithm=config["algorithm"], algorithm_label=config["algorithm_label"],
+            params=config["params"], curriculum=config["curriculum"],
+            curriculum_label=config["curriculum_label"], curriculum_params=config["curriculum_params"],
+            seed=config["seed"], budget=config["budget"], precision=config["precision"],
+            device=config["device"], seed_batch=config.get("seed_batch", "auto"),
+            evaluation=config["evaluation"], report=config.get("report", {}),
+        )
+        if trial.id != config["id"]:
+            raise UserError(f"trial {config['id']}: its stored configuration no longer gives its id "
+                            f"(this version computes {trial.id}); use the version that ran it")
+        return trial
 
 
 @dataclass(frozen=True)
