@@ -23,6 +23,7 @@ from pydantic import (
     PositiveFloat,
     PositiveInt,
     SerializerFunctionWrapHandler,
+    ValidationInfo,
     field_validator,
     model_serializer,
     model_validator,
@@ -146,13 +147,34 @@ class AdversaryDecl(Params):
 MAX_POINTS = 1000
 """The most values one robustness parameter may declare (a grid has up to this squared)."""
 
+_NOISES = ("observation_noise", "action_noise")
+_NON_NEGATIVE = {
+    "friction": "a friction (or friction scale)", "gear": "a gear (or gear scale)",
+    "damping": "a damping (or damping scale)", "gravity": "a gravity (or gravity scale)",
+    "observation_noise": "a noise sigma", "action_noise": "a noise sigma",
+}
+
 
 class PerturbationDecl(Params):
-    """One robustness parameter of the evaluation: a physical model value set for a sweep or grid."""
+    """One robustness parameter of the evaluation: a physical model value set for a sweep or grid, or
+    a Gaussian noise of the evaluation. Kinds: `mass` (a body's mass), `friction` (geoms' sliding
+    friction), `gear` (the actuators' gear, `actuator_gear[:, 0]`: the force or torque per unit of
+    control), `damping` (joint damping, `dof_damping`, of the dofs of `joints`), `gravity`
+    (`opt.gravity`; absolute: its magnitude in m/s^2 along the nominal direction), `field` (any
+    MjModel field), `option` (a setting of the environment), and two noises whose values are the
+    standard deviation sigma: `observation_noise` (N(0, sigma^2) added to every dimension of what
+    the policies observe, at reset and each step) and `action_noise` (N(0, sigma^2) added to the
+    protagonist's action in its [-1, 1] units, clipped back to [-1, 1]). Each noise draws from its own
+    generator, seeded by the episode's seed, so its numbers do not depend on batch mates. Every value
+    is undone after its evaluation point: the model's arrays are copied back bit for bit, the noise
+    is switched off."""
 
-    kind: Literal["mass", "friction", "field", "option"] = Field(
-        description="mass: a body's mass; friction: sliding friction of geoms; field: any MjModel field;"
-        " option: a setting of the environment itself, named by 'field' (e.g. 'wind')"
+    kind: Literal["mass", "friction", "gear", "damping", "gravity", "field", "option",
+                  "observation_noise", "action_noise"] = Field(
+        description="mass: a body's mass; friction: sliding friction of geoms; gear: actuator gear; "
+        "damping: joint damping; gravity: the gravity vector; field: any MjModel field;"
+        " option: a setting of the environment itself, named by 'field' (e.g. 'wind');"
+        " observation_noise, action_noise: Gaussian noise, the values are its sigma"
     )
     body: str | None = Field(None, description="mass: the body (field: the element name, if any)")
     bodies: tuple[str, ...] | None = Field(
@@ -166,22 +188,54 @@ class PerturbationDecl(Params):
     )
     mode: Literal["absolute", "scale"] = Field(
         "absolute", description="absolute: values are the quantity itself; scale: factors of the nominal"
+        " (the noises are absolute: a sigma)"
     )
     range: tuple[float, float] = Field(description="inclusive [low, high] of the evaluated values")
     points: int = Field(11, ge=1, le=MAX_POINTS, description="number of values, both ends included")
     recompute_constants: bool = added_option(
-        True, "mass and field: recompute MuJoCo's derived constants (mj_setConst: subtree masses, "
-        "inverse weights...) after the change, so the model is consistent; false: write the value "
-        "alone, as the QARL authors' code does, so e.g. the subtreelinvel sensor that the cheetah, "
-        "walker and hopper speed rewards read still divides by the nominal subtree mass"
+        True, "mass, gear and field: recompute MuJoCo's derived constants (mj_setConst: subtree masses, "
+        "inverse weights, actuator_acc0...) after the change, so the model is consistent; false: write "
+        "the value alone, as the QARL authors' code does, so e.g. the subtreelinvel sensor that the "
+        "cheetah, walker and hopper speed rewards read still divides by the nominal subtree mass"
+    )
+    actuators: tuple[str | int, ...] | None = added_option(
+        None, "gear: the actuators to change, by name (or index, where the model names none, as "
+        "gymnasium's do; None: every actuator)"
+    )
+    joints: tuple[str | int, ...] | None = added_option(
+        None, "damping: the joints whose dofs change, by name (or index; None: every dof of the model)"
     )
 
     @field_validator("range")
     @classmethod
-    def _increasing(cls, value: tuple[float, float]) -> tuple[float, float]:
+    def _increasing(cls, value: tuple[float, float], info: ValidationInfo) -> tuple[float, float]:
         low, high = value
         if low > high:
             raise ValueError(f"the range runs from low to high: write [{high:g}, {low:g}]")
+        kind = info.data.get("kind")
+        if kind == "mass" and low <= 0:
+            raise ValueError(f"a mass (or mass scale) must be positive, the range starts at {low:g}")
+        if kind in _NON_NEGATIVE and low < 0:
+            raise ValueError(f"{_NON_NEGATIVE[kind]} cannot be negative, the range starts at {low:g}")
+        return value
+
+    @field_validator("mode")
+    @classmethod
+    def _noise_is_absolute(cls, value: str, info: ValidationInfo) -> str:
+        kind = info.data.get("kind")
+        if value == "scale" and kind in _NOISES:
+            raise ValueError(f"{kind} has no nominal value to scale: its values are the sigma "
+                             "itself (mode: absolute)")
+        return value
+
+    @field_validator("actuators", "joints")
+    @classmethod
+    def _own_kind(cls, value: tuple[str | int, ...] | None, info: ValidationInfo):
+        kind, owner = info.data.get("kind"), {"actuators": "gear", "joints": "damping"}[info.field_name]
+        if value is not None and kind is not None and kind != owner:
+            raise ValueError(f"{info.field_name} is for kind: {owner}, not kind: {kind}")
+        if value is not None and not value:
+            raise ValueError(f"name at least one, or leave {info.field_name} out for all of them")
         return value
 
     @model_validator(mode="after")
@@ -190,11 +244,6 @@ class PerturbationDecl(Params):
         if self.points == 1 and low != high:
             raise ValueError(f"points: 1 evaluates only the low end {low:g}; both ends need points >= 2 "
                              f"(one value: range [{low:g}, {low:g}])")
-        if self.kind == "mass" and low <= 0:
-            raise ValueError(f"a mass (or mass scale) must be positive, the range starts at {low:g}")
-        if self.kind == "friction" and low < 0:
-            raise ValueError(f"a friction (or friction scale) cannot be negative, the range starts at "
-                             f"{low:g}")
         return self
 
     def values(self) -> np.ndarray:

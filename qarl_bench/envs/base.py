@@ -1,4 +1,5 @@
-"""What both simulators share: the horizon, the force adversary, perturbations, the action scale."""
+"""What both simulators share: the horizon, the force adversary, perturbations (evaluation noise
+included), the action scale."""
 
 from __future__ import annotations
 
@@ -82,18 +83,20 @@ class MujocoTwoPlayerEnv(TwoPlayerEnv):
         obs = self._reset_sim(int(seed))
         self._xfrc_flat = self.data.xfrc_applied.reshape(-1)
         self._xfrc_flat[...] = 0.0
-        return obs
+        self.perturbations.reseed(int(seed))
+        return self.perturbations.observe(obs)
 
     def step(
         self, protagonist_action: np.ndarray, adversary_action: np.ndarray | None
     ) -> tuple[np.ndarray, float, bool, bool]:
         self._apply_adversary(adversary_action)
+        protagonist_action = self.perturbations.act(protagonist_action)
         if self._action_affine is not None:
             mid, half = self._action_affine
             protagonist_action = mid + half * protagonist_action
         obs, reward, terminated = self._step_sim(protagonist_action)
         self._t += 1
-        return obs, reward, terminated, self._t >= self.horizon
+        return self.perturbations.observe(obs), reward, terminated, self._t >= self.horizon
 
     def perturb(self, values: Mapping[str, float]) -> None:
         self.perturbations.perturb(values)

@@ -5,17 +5,30 @@ Kinds (``PerturbationDecl.kind``):
   ``body_inertia`` is scaled by the same factor as its mass (a uniformly denser body); with
   ``inertia=False`` only the mass changes (inertia stays nominal).
 - ``friction``: the sliding coefficient (``geom_friction[:, 0]``) of ``geoms``, or of every geom.
+- ``gear``: the first gear component (``actuator_gear[:, 0]``, the force or torque per unit of control
+  of a joint or tendon actuator) of ``actuators``, or of every actuator.
+- ``damping``: ``dof_damping`` of every dof of ``joints`` (a free joint has 6, a ball 3, a hinge or
+  slide 1), or of every dof of the model.
+- ``gravity``: ``opt.gravity``; ``scale`` multiplies the nominal vector, ``absolute`` sets its
+  magnitude (m/s^2) along the nominal direction.
 - ``field``: any MjModel array by name (``field``, e.g. ``geom_friction``, or ``opt.gravity``), the
   element named ``body`` (a name of the object the field's prefix says, e.g. a geom for ``geom_*``; a
   joint for ``dof_*``; or a plain integer) or every element, and optionally column ``index``.
 - ``option``: a setting of the environment itself (``field`` names it, e.g. the navigation task's
   ``wind``); the environment applies it.
+- ``observation_noise`` / ``action_noise``: the value is a standard deviation sigma. The environment
+  adds N(0, sigma^2) to each dimension of the observation it returns (at reset and every step), or to
+  the protagonist's action in [-1, 1] before it is mapped onto the actuators (then clipped to
+  [-1, 1]). Each noise draws from its own generator, seeded at every reset from the episode's seed
+  and the noise's kind: an episode's noise depends only on its seed and sigma, never on the other
+  environments of a batch. Sigma 0 (or no noise declared) leaves every number as it was.
 
 ``mode="absolute"`` sets the value itself; ``mode="scale"`` multiplies the nominal value (for
 ``friction`` over all geoms, each geom's own nominal). Nominal values are those of the loaded model.
 After a mass change ``mj_setConst`` recomputes the derived constants (subtree masses, inverse weights,
 ``actuator_acc0``...) so the simulation is consistent with the new mass; ``recompute_constants=False``
-skips it, as the QARL authors' code does (the dynamics use the new mass, sensors that read the
+skips it, as the QARL authors' code does; a gear change recomputes them too, ``actuator_acc0``
+depending on the gear, (the dynamics use the new mass, sensors that read the
 constants, such as ``subtreelinvel``, the nominal subtree mass). ``restore()`` copies back a
 snapshot, taken at load, of every float array of the model, so nothing computed from a perturbed value
 survives it: a restored model is bit for bit the loaded one.
@@ -32,6 +45,9 @@ from qarl_bench.api import PerturbationDecl
 from qarl_bench.errors import UserError, did_you_mean
 
 Problem = tuple[tuple[str | int, ...], str]
+
+NOISE_STREAMS = {"observation_noise": 0x6F62735F6E, "action_noise": 0x6163745F6E}
+"""Each noise kind's own seed stream: its generator is SeedSequence([episode seed, stream])."""
 
 # Field prefix -> the MuJoCo object whose names address the field's rows.
 _PREFIX_OBJECT = {
@@ -185,11 +201,84 @@ def _resolve(model, decl: PerturbationDecl, path) -> tuple[Callable | None, list
             model.geom_friction[ids, 0] = value if decl.mode == "absolute" else sliding0 * value
 
         return set_friction, []
+    if decl.kind == "gear":
+        return _resolve_gear(model, decl, path)
+    if decl.kind == "damping":
+        return _resolve_damping(model, decl, path)
+    if decl.kind == "gravity":
+        return _resolve_gravity(model, decl, path)
     if decl.kind == "field":
         if not decl.field:
             return None, [(path, "a field perturbation needs 'field'")]
         return _resolve_field(model, decl, path)
-    return None, []  # "option": the environment handles it
+    return None, []  # "option" and the noises: the environment handles them
+
+
+def _named(model, obj: mujoco.mjtObj, count: int, wanted, what: str, key: str, path):
+    """The ids of ``wanted`` (names, or indices where a model leaves them unnamed; None: all
+    ``count``), or the problems of the unknown ones."""
+    if wanted is None:
+        return np.arange(count), []
+    choices = names(model, obj, count)
+    valid = ", ".join(c for c in choices if c) or "none"
+    if not all(choices):
+        valid += f" (by index, 0..{count - 1}, for the unnamed)"
+    problems, ids = [], []
+    for i, n in enumerate(wanted):
+        if isinstance(n, int) and 0 <= n < count:
+            ids.append(n)
+        elif isinstance(n, str) and n in choices:
+            ids.append(choices.index(n))
+        else:
+            hint = did_you_mean(n, choices) if isinstance(n, str) else ""
+            problems.append((path + (key, i), f"unknown {what} {n!r}{hint}; valid {what}s: {valid}"))
+    return (None if problems else np.array(ids)), problems
+
+
+def _scaled(array: np.ndarray, index, decl: PerturbationDecl) -> Callable[[float], None]:
+    nominal = array[index].copy()
+
+    def write(value: float) -> None:
+        array[index] = value if decl.mode == "absolute" else nominal * value
+
+    return write
+
+
+def _resolve_gear(model, decl: PerturbationDecl, path) -> tuple[Callable | None, list[Problem]]:
+    if model.nu == 0:
+        return None, [(path + ("kind",), "this model has no actuators, so no gear to change")]
+    ids, problems = _named(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu, decl.actuators, "actuator",
+                           "actuators", path)
+    if problems:
+        return None, problems
+    return _scaled(model.actuator_gear, (ids, 0), decl), []
+
+
+def _resolve_damping(model, decl: PerturbationDecl, path) -> tuple[Callable | None, list[Problem]]:
+    joints, problems = _named(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt, decl.joints, "joint",
+                              "joints", path)
+    if problems:
+        return None, problems
+    every = decl.joints is None
+    dofs = np.arange(model.nv) if every else np.flatnonzero(np.isin(model.dof_jntid, joints))
+    if not dofs.size:
+        return None, [(path + ("joints",) if decl.joints else path + ("kind",),
+                       "no degree of freedom to damp")]
+    return _scaled(model.dof_damping, dofs, decl), []
+
+
+def _resolve_gravity(model, decl: PerturbationDecl, path) -> tuple[Callable | None, list[Problem]]:
+    gravity0 = model.opt.gravity.copy()
+    norm = float(np.linalg.norm(gravity0))
+    if decl.mode == "absolute" and norm == 0:
+        return None, [(path + ("mode",), "the model has no gravity, so no direction to set its "
+                       "magnitude along; give the vector's components with kind: field, "
+                       "field: opt.gravity")]
+
+    def set_gravity(value: float) -> None:
+        model.opt.gravity[...] = gravity0 * (value / norm if decl.mode == "absolute" else value)
+
+    return set_gravity, []
 
 
 def perturbation_problems(
@@ -197,8 +286,15 @@ def perturbation_problems(
 ) -> list[Problem]:
     """Unknown bodies, geoms, fields or options of every robustness parameter."""
     problems: list[Problem] = []
+    noises: dict[str, str] = {}
     for name, decl in decls.items():
         path = ("robustness", name)
+        if decl.kind in NOISE_STREAMS:
+            if decl.kind in noises:
+                problems.append((path + ("kind",), f"{decl.kind} is already declared as "
+                                 f"{noises[decl.kind]!r}: one sigma per noise"))
+            noises.setdefault(decl.kind, name)
+            continue
         if decl.kind == "option":
             if decl.field not in options:
                 problems.append(
@@ -241,6 +337,32 @@ class Perturbations:
                 self._nominal[field] = getattr(model, field).copy()
         self._scratch = mujoco.MjData(model)  # mj_setConst clobbers the data it is given
         self.dirty = False
+        self._sigma: dict[str, float] = {}  # noise kind -> its sigma, while one is set above 0
+        self._rng: dict[str, np.random.Generator] = {}
+        self._seed = 0
+
+    def reseed(self, seed: int) -> None:
+        """At every reset: each active noise restarts its own stream from the episode's seed."""
+        self._seed = int(seed)
+        self._rng = {kind: self._generator(kind) for kind in self._sigma}
+
+    def _generator(self, kind: str) -> np.random.Generator:
+        return np.random.default_rng(np.random.SeedSequence([self._seed, NOISE_STREAMS[kind]]))
+
+    def observe(self, obs: np.ndarray) -> np.ndarray:
+        """The observation as the policies see it: with observation noise, if any is set."""
+        sigma = self._sigma.get("observation_noise")
+        if sigma is None:
+            return obs
+        return obs + sigma * self._rng["observation_noise"].standard_normal(obs.shape)
+
+    def act(self, action: np.ndarray) -> np.ndarray:
+        """The protagonist's action in [-1, 1] as executed: with action noise, if any is set."""
+        sigma = self._sigma.get("action_noise")
+        if sigma is None:
+            return action
+        noisy = action + sigma * self._rng["action_noise"].standard_normal(np.shape(action))
+        return np.clip(noisy, -1.0, 1.0)
 
     def perturb(self, values: Mapping[str, float]) -> None:
         unknown = [name for name in values if name not in self.decls]
@@ -249,11 +371,19 @@ class Perturbations:
         set_const = False
         for name, value in values.items():
             decl = self.decls[name]
-            if decl.kind == "option":
+            if decl.kind in NOISE_STREAMS:
+                if value < 0:
+                    raise ValueError(f"{name}: a noise sigma cannot be negative, got {value}")
+                if value > 0:
+                    self._sigma[decl.kind] = float(value)
+                    self._rng.setdefault(decl.kind, self._generator(decl.kind))
+                else:
+                    self._sigma.pop(decl.kind, None)
+            elif decl.kind == "option":
                 self._set_option(decl.field, float(value))
             else:
                 self._setters[name](float(value))
-            set_const |= decl.kind in ("mass", "field") and decl.recompute_constants
+            set_const |= decl.kind in ("mass", "gear", "field") and decl.recompute_constants
             self.dirty = True
         if set_const:
             mujoco.mj_setConst(self.model, self._scratch)
@@ -270,4 +400,6 @@ class Perturbations:
         for decl in self.decls.values():
             if decl.kind == "option":
                 self._set_option(decl.field, None)
+        self._sigma.clear()
+        self._rng.clear()
         self.dirty = False

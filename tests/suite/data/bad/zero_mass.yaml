@@ -3,4 +3,4 @@ environments:
   - preset: cartpole-swingup
     robustness: {cart_mass: {range: [0, 2]}}
 algorithms: [random]
-# expect: 4:29 robustness.cart_mass: a mass (or mass scale) must be positive, the range starts at 0
+# expect: 4:37 robustness.cart_mass.range: a mass (or mass scale) must be positive, the range starts at 0
