@@ -244,23 +244,47 @@ def _scaled(array: np.ndarray, index, decl: PerturbationDecl) -> Callable[[float
     return write
 
 
+def _gear_ids(model, decl: PerturbationDecl, path) -> tuple[np.ndarray | None, list[Problem]]:
+    return _named(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu, decl.actuators, "actuator",
+                  "actuators", path)
+
+
+def _damping_dofs(model, decl: PerturbationDecl, path) -> tuple[np.ndarray | None, list[Problem]]:
+    joints, problems = _named(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt, decl.joints, "joint",
+                              "joints", path)
+    if problems:
+        return None, problems
+    every = decl.joints is None
+    return (np.arange(model.nv) if every else np.flatnonzero(np.isin(model.dof_jntid, joints))), []
+
+
+def nominal_dynamics(model: mujoco.MjModel, decl: PerturbationDecl) -> np.ndarray | None:
+    """The loaded values a gear, damping or gravity parameter sets (gravity: its magnitude), or None
+    for another kind or a declaration this model does not have."""
+    if decl.kind == "gravity":
+        return np.array([np.linalg.norm(model.opt.gravity)])
+    if decl.kind == "gear":
+        ids, problems = _gear_ids(model, decl, ())
+        return None if problems else model.actuator_gear[ids, 0].copy()
+    if decl.kind == "damping":
+        dofs, problems = _damping_dofs(model, decl, ())
+        return None if problems else model.dof_damping[dofs].copy()
+    return None
+
+
 def _resolve_gear(model, decl: PerturbationDecl, path) -> tuple[Callable | None, list[Problem]]:
     if model.nu == 0:
         return None, [(path + ("kind",), "this model has no actuators, so no gear to change")]
-    ids, problems = _named(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu, decl.actuators, "actuator",
-                           "actuators", path)
+    ids, problems = _gear_ids(model, decl, path)
     if problems:
         return None, problems
     return _scaled(model.actuator_gear, (ids, 0), decl), []
 
 
 def _resolve_damping(model, decl: PerturbationDecl, path) -> tuple[Callable | None, list[Problem]]:
-    joints, problems = _named(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt, decl.joints, "joint",
-                              "joints", path)
+    dofs, problems = _damping_dofs(model, decl, path)
     if problems:
         return None, problems
-    every = decl.joints is None
-    dofs = np.arange(model.nv) if every else np.flatnonzero(np.isin(model.dof_jntid, joints))
     if not dofs.size:
         return None, [(path + ("joints",) if decl.joints else path + ("kind",),
                        "no degree of freedom to damp")]

@@ -1,10 +1,11 @@
 """The robustness parameters as a figure shows them: each one's unit and its nominal value.
 
 Both come from the environment declaration stored with every trial. A nominal value in a ``scale``
-sweep is 1; an ``absolute`` mass or friction is read from the environment's own model, built once
-per environment (no episode is played). Where neither can be known (a field or option parameter,
-bodies or geoms of different nominal values, an environment that cannot be built here) it is None
-and the figure says so rather than guessing.
+sweep is 1, a noise's is sigma 0; an ``absolute`` mass, friction, gear, damping or gravity (its
+magnitude) is read from the environment's own model, built once per environment (no episode is
+played). Where neither can be known (a field or option parameter, bodies, geoms, actuators or joints
+of different nominal values, an environment that cannot be built here) it is None and the figure
+says so rather than guessing.
 """
 
 from __future__ import annotations
@@ -13,7 +14,10 @@ from typing import Any
 
 import numpy as np
 
-UNITS = {"mass": "kg", "friction": "friction coefficient"}
+UNITS = {"mass": "kg", "friction": "friction coefficient", "gear": "gear ratio",
+         "damping": "damping coefficient", "gravity": "m/s^2", "observation_noise": "sigma",
+         "action_noise": "sigma, action units"}
+NOISES = ("observation_noise", "action_noise")  # nominally off: sigma 0
 
 
 def _decl(config: dict[str, Any]):
@@ -56,7 +60,10 @@ def _from_model(model: Any, p: Any) -> float | None:
             return _same(model.geom_friction[:, 0])
         ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in p.geoms]
         return _same(model.geom_friction[ids, 0])
-    return None
+    from qarl_bench.envs.perturbation import nominal_dynamics
+
+    values = nominal_dynamics(model, p)
+    return None if values is None else _same(values)
 
 
 def nominal_values(config: dict[str, Any]) -> dict[str, float | None]:
@@ -64,10 +71,10 @@ def nominal_values(config: dict[str, Any]) -> dict[str, float | None]:
     decl = _decl(config)
     if decl is None:
         return {}
-    out: dict[str, float | None] = {name: 1.0 if p.mode == "scale" else None
-                                    for name, p in decl.robustness.items()}
+    out: dict[str, float | None] = {name: 1.0 if p.mode == "scale" else 0.0 if p.kind in NOISES
+                                    else None for name, p in decl.robustness.items()}
     absolute = {n: p for n, p in decl.robustness.items() if p.mode == "absolute"
-                and p.kind in UNITS}
+                and p.kind in UNITS and p.kind not in NOISES}
     if not absolute:
         return out
     try:

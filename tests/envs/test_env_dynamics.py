@@ -230,3 +230,18 @@ def test_batched_rollout_noise_independent_of_batch_mates():
     alone = run_episodes(made[1:2], policy, None, np.array([[13, 14]]))
     np.testing.assert_array_equal(together[1], alone[0])
     np.testing.assert_array_equal(together[0], together[2])
+
+
+def test_figures_know_their_units_and_nominal_values():
+    from qarl_bench.report.nominal import axis_label, nominal_values
+
+    env = envs.load("cheetah-run", robustness=DYNAMICS)
+    config = {"environment": env.decl.model_dump(mode="json")}
+    env.close()
+    nominal = nominal_values(config)
+    assert nominal["gravity"] == pytest.approx(9.81) and nominal["gravity_scale"] == 1.0
+    assert nominal["thigh_gear"] is None  # bthigh 120, fthigh 90: no one nominal value to mark
+    assert nominal["thigh_damping"] == 6.0 and nominal["obs_noise"] == nominal["act_noise"] == 0.0
+    assert axis_label(config, "gravity") == "gravity (m/s^2)"
+    assert axis_label(config, "obs_noise") == "obs_noise (sigma)"
+    assert axis_label(config, "gear") == "gear (x nominal)"
