@@ -26,7 +26,6 @@ from pydantic import (
     ValidationInfo,
     field_validator,
     model_serializer,
-    model_validator,
 )
 
 OMIT_AT_DEFAULT = "omit_at_default"
@@ -228,6 +227,13 @@ class PerturbationDecl(Params):
                              "itself (mode: absolute)")
         return value
 
+    @field_validator("actuators", "joints", mode="before")
+    @classmethod
+    def _no_booleans(cls, value: Any) -> Any:
+        if isinstance(value, list | tuple) and any(isinstance(v, bool) for v in value):
+            raise ValueError("a name (or an index), not true/false")
+        return value
+
     @field_validator("actuators", "joints")
     @classmethod
     def _own_kind(cls, value: tuple[str | int, ...] | None, info: ValidationInfo):
@@ -238,13 +244,14 @@ class PerturbationDecl(Params):
             raise ValueError(f"name at least one, or leave {info.field_name} out for all of them")
         return value
 
-    @model_validator(mode="after")
-    def _meaningful(self) -> PerturbationDecl:
-        low, high = self.range
-        if self.points == 1 and low != high:
-            raise ValueError(f"points: 1 evaluates only the low end {low:g}; both ends need points >= 2 "
+    @field_validator("points")
+    @classmethod
+    def _both_ends(cls, value: int, info: ValidationInfo) -> int:
+        low, high = info.data.get("range") or (0.0, 0.0)
+        if value == 1 and low != high:
+            raise ValueError(f"1 evaluates only the low end {low:g}; both ends need points >= 2 "
                              f"(one value: range [{low:g}, {low:g}])")
-        return self
+        return value
 
     def values(self) -> np.ndarray:
         return np.linspace(self.range[0], self.range[1], self.points)

@@ -245,3 +245,15 @@ def test_figures_know_their_units_and_nominal_values():
     assert axis_label(config, "gravity") == "gravity (m/s^2)"
     assert axis_label(config, "obs_noise") == "obs_noise (sigma)"
     assert axis_label(config, "gear") == "gear (x nominal)"
+
+
+def test_names_are_names_or_indices_not_booleans():
+    from pydantic import ValidationError
+
+    from qarl_bench.api import PerturbationDecl
+
+    with pytest.raises(ValidationError, match="not true/false") as info:
+        PerturbationDecl.model_validate({"kind": "gear", "actuators": [True], "range": [1, 2]})
+    assert info.value.errors()[0]["loc"] == ("actuators",)
+    plain = PerturbationDecl.model_validate({"kind": "gear", "range": [1, 2]})
+    assert "actuators" not in plain.model_dump(mode="json")  # trial ids of older kinds stay put

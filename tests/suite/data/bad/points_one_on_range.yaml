@@ -3,4 +3,4 @@ environments:
   - preset: cartpole-swingup
     robustness: {pole_mass: {points: 1}}
 algorithms: [random]
-# expect: 4:29 robustness.pole_mass: points: 1 evaluates only the low end 0.05; both ends need points >=
+# expect: 4:38 robustness.pole_mass.points: 1 evaluates only the low end 0.05; both ends need points >=
