@@ -352,6 +352,16 @@ class Agent(abc.ABC):
         """The adversary the learning curve evaluates against (default: ``adversary()``)."""
         return self.adversary()
 
+    def curve_protagonist(self) -> Policy:
+        """The protagonist as the learning curve evaluates it (default: ``protagonist()``)."""
+        return self.protagonist()
+
+    def adversary_point(self) -> tuple[Policy, Policy | None] | None:
+        """For an agent without a trained adversary (``adversary()`` None): the (protagonist,
+        opponent) its final evaluation's ``adversary`` point plays, e.g. SAC against a zero-force
+        adversary (None: no such point, the default)."""
+        return None
+
     @abc.abstractmethod
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit for bit: nets, optimisers, buffers, curricula, RNGs."""

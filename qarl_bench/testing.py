@@ -204,7 +204,7 @@ def _curve(agent, envs, iteration: int) -> np.ndarray:
 
     k = len(agent.counters())
     seeds = np.full((k, 1), 1000 + iteration)
-    protagonist = agent.protagonist()
+    protagonist = agent.curve_protagonist()
     nominal = run_episodes(envs[:k], protagonist, None, seeds, deterministic=False)
     adversary = agent.curve_adversary()
     if adversary is None:

@@ -26,7 +26,8 @@ class CATParams(SACParams):
 
     radius: NonNegativeFloat = Field(
         1.0, description="target radius of the attack's ball in action space (actions in [-1, 1]; "
-        "the released attack's default budget)"
+        "the released attack's default budget; the authors' runs took it from their "
+        "--new_adv_max_force flag, whose values are not in their repository)"
     )
     norm: Literal["l2", "l1"] = Field("l2", description="the ball's norm")
     objective: Literal["density", "value"] = Field(
@@ -46,6 +47,16 @@ class CATParams(SACParams):
         "intended", "the action the replay buffer keeps: the protagonist's own (its critic values "
         "intentions under attack), or the attacked, executed one (the authors' code, whose attack "
         "adds to the stored action in place)"
+    )
+    attack_variant: Literal["projected", "released"] = added_option(
+        "projected", "projected: every step projected onto the ball and clipped to [-1, 1], the "
+        "density that of the squashed Gaussian; released, the authors' code: unprojected steps "
+        "(two, then at most attack_steps more), one projection at the end, no clip, the density "
+        "that of the pre-tanh Gaussian evaluated at the squashed action"
+    )
+    vs_adversary: Literal["none", "attack"] = added_option(
+        "none", "the final evaluation's adversary point: none (CAT has no force adversary), or its "
+        "protagonist under a fresh attack at the target radius (the authors' code)"
     )
 
     @model_validator(mode="after")

@@ -8,9 +8,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from qarl_bench.api import AgentContext
+from qarl_bench.api import AgentContext, Policy
 from qarl_bench.sac import SACFamilyAgent
-from qarl_bench.sac.attack import attack, density_gradient, gradient_of
+from qarl_bench.sac.attack import (
+    attack,
+    density_gradient,
+    gaussian_density_gradient,
+    gradient_of,
+    released_attack,
+)
 
 if TYPE_CHECKING:
     from qarl_bench.builtins.cat import CATParams
@@ -38,7 +44,9 @@ class CATAgent(SACFamilyAgent):
         if self.params.objective == "density":
             with torch.no_grad(), player.autocast():
                 mean, log_std = player.actor(x)
-            return density_gradient(mean.squeeze(1), log_std.squeeze(1))
+            density = (gaussian_density_gradient if self.params.attack_variant == "released"
+                       else density_gradient)
+            return density(mean.squeeze(1), log_std.squeeze(1))
 
         def value(a: torch.Tensor) -> torch.Tensor:
             with player.autocast():
@@ -46,11 +54,16 @@ class CATAgent(SACFamilyAgent):
 
         return gradient_of(value)
 
+    def attack(self, obs: torch.Tensor, action: torch.Tensor, radius: float) -> torch.Tensor:
+        """The protagonist's actions (K, A) at observations (K, O), attacked inside the radius."""
+        p = self.params
+        run = released_attack if p.attack_variant == "released" else attack
+        return run(action, self.gradient(obs), radius, norm=p.norm, lr=p.attack_lr,
+                   steps=p.attack_steps, tolerance=p.attack_tolerance)
+
     def attacked(self, obs, protagonist_action, adversary_action, slot):
         """The ActionTransform of the training rollouts: the protagonist's action, attacked."""
-        p = self.params
-        executed = attack(protagonist_action, self.gradient(obs), self.radius, norm=p.norm,
-                          lr=p.attack_lr, steps=p.attack_steps, tolerance=p.attack_tolerance)
+        executed = self.attack(obs, protagonist_action, self.radius)
         self._moved += (executed - protagonist_action).norm(dim=-1)
         return executed, adversary_action
 
@@ -67,3 +80,23 @@ class CATAgent(SACFamilyAgent):
              "attack/perturbation": moved[s], **logs}
             for s, logs in enumerate(self.player_logs())
         ]
+
+    def adversary_point(self) -> tuple[Policy, Policy | None] | None:
+        if self.params.vs_adversary == "none":
+            return None
+        return _Attacked(self), None
+
+
+class _Attacked:
+    """CAT's protagonist under a fresh attack at the target radius (its evaluation streams)."""
+
+    def __init__(self, agent: CATAgent):
+        self.agent, self.policy = agent, agent.protagonist()
+
+    def act(self, obs: np.ndarray, deterministic: bool) -> np.ndarray:
+        action = self.policy.act(obs, deterministic)
+        device = self.agent.device
+        x = torch.as_tensor(obs, dtype=torch.float32, device=device)
+        a = torch.as_tensor(action, dtype=torch.float32, device=device)
+        attacked = self.agent.attack(x, a, self.agent.params.radius)
+        return attacked.cpu().numpy().astype(np.float64)

@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 from pydantic import Field, PositiveFloat, model_validator
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
@@ -42,6 +42,21 @@ class ForceCurriculumParams(SACParams):
     force_limit: Literal["clip", "scale"] = Field(
         "clip", description="clip: the adversary's action is clipped to +-F (the paper's); scale: "
         "it is multiplied by F"
+    )
+    stored_action: Literal["intended", "executed"] = added_option(
+        "intended", "the adversary action its replay buffer keeps under force_limit clip: its own "
+        "(intended) one, or the one clipped to +-F that the environment executed (the authors' code "
+        "clips the action in place before it enters the transition)"
+    )
+    budget_observation: Literal["fraction", "force"] = added_option(
+        "fraction", "the budget appended to both players' observations: F / Fmax in [0, 1], or the "
+        "force F itself in the task's units (the authors' code; Fmax is the bound of the "
+        "adversary's first dimension)"
+    )
+    curve_budget: Literal["bound", "curriculum-mean"] = added_option(
+        "bound", "the budget of the learning curve's episodes (both players see it; the adversary is "
+        "clipped to it): the whole bound, or the budget of the curriculum's mean latent (the "
+        "authors' code); the final evaluation always gives the whole bound"
     )
 
     @model_validator(mode="after")

@@ -4,18 +4,19 @@ torch when a trial trains; see ``builtins/force_curriculum.py``)."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-from qarl_bench.api import AgentContext, CurriculumContext, TwoPlayerEnv
+from qarl_bench.api import AgentContext, CurriculumContext, Policy, TwoPlayerEnv
 from qarl_bench.builtins.curricula.params import SelfPacedGammaParams
 from qarl_bench.builtins.curricula.self_paced import SelfPacedGamma
 from qarl_bench.sac import (
     EpisodePlan,
     PhaseResult,
+    SACPolicy,
     TwoPhaseAgent,
     load_numpy_states,
     numpy_states,
@@ -68,6 +69,19 @@ class _EpisodeClock(TwoPlayerEnv):
         self.env.close()
 
 
+class _Limited:
+    """An adversary held to the budget F / Fmax = limit() of each seed, as in training: its actions
+    clipped to +-F, or multiplied by F (force_limit)."""
+
+    def __init__(self, policy: Policy, limit: Callable[[], np.ndarray], scale: bool):
+        self.policy, self.limit, self.scale = policy, limit, scale
+
+    def act(self, obs: np.ndarray, deterministic: bool) -> np.ndarray:
+        limit = np.asarray(self.limit(), dtype=np.float64)[:, None]
+        action = self.policy.act(obs, deterministic)
+        return action * limit if self.scale else np.clip(action, -limit, limit)
+
+
 class ForceCurriculumAgent(TwoPhaseAgent):
     def __init__(self, params: ForceCurriculumParams, ctx: AgentContext):
         make_env = ctx.make_env
@@ -85,6 +99,14 @@ class ForceCurriculumAgent(TwoPhaseAgent):
         self._budget_t = torch.ones(self.k, self.latents.shape[1], 1, device=self.device)
         self._seed_index = torch.arange(self.k, device=self.device)
         self._pairs: list[list[tuple[np.ndarray, np.ndarray]]] = []
+        # What the observation carries per unit of F / Fmax: 1, or the bound (budget_observation).
+        self.observed_unit = 1.0
+        if params.budget_observation == "force":
+            if not ctx.spec.adversary_bounds:
+                raise ValueError("budget_observation 'force' needs a force adversary's bound")
+            self.observed_unit = float(ctx.spec.adversary_bounds[0])
+        # The budget of the curriculum's mean latent in the iteration just trained (curve_budget).
+        self.curve_fraction = np.ones(self.k)
 
     # --- an iteration ------------------------------------------------------------------------------
     def plan(self, iteration: int) -> EpisodePlan:
@@ -96,7 +118,8 @@ class ForceCurriculumAgent(TwoPhaseAgent):
         self._budget_t = torch.as_tensor(self.budget, dtype=torch.float32,
                                          device=self.device).unsqueeze(-1)
         scale = self.budget if self.params.force_limit == "scale" else 1.0
-        return EpisodePlan(values=self.budget, adversary_scale=scale)
+        values = self.budget if self.observed_unit == 1.0 else self.budget * self.observed_unit
+        return EpisodePlan(values=values, adversary_scale=scale)
 
     def clip_force(self, obs, protagonist_action, adversary_action, slot):
         """The ActionTransform of training: the adversary's action clipped to +-F of its episode."""
@@ -108,6 +131,7 @@ class ForceCurriculumAgent(TwoPhaseAgent):
             env.start_phase()
         if self.params.force_limit == "clip":
             kwargs.setdefault("transform", self.clip_force)
+            kwargs.setdefault("store_executed", self.params.stored_action == "executed")
         result = super().phase(learner, **kwargs)
         n, horizon = self.latents.shape[1], self.spec.horizon
         pairs = []
@@ -127,6 +151,7 @@ class ForceCurriculumAgent(TwoPhaseAgent):
             returns = np.concatenate([phase[s][1] for phase in self._pairs])
             # The curve records the state this iteration trained with, before the teacher moves.
             row = {f"curriculum/{k}": float(v) for k, v in curriculum.log_state().items()}
+            self.curve_fraction[s] = float(budget_fraction(curriculum.mean(), self.params))
             curriculum.observe(latents, returns)
             curriculum.end_iteration(iteration)
             row["force/budget"] = float(self.budget[s].mean())
@@ -134,9 +159,25 @@ class ForceCurriculumAgent(TwoPhaseAgent):
         self._pairs = []
         return out
 
-    # --- evaluation: the whole bound ---------------------------------------------------------------
+    # --- evaluation: the whole bound (the curve: curve_budget) --------------------------------------
     def protagonist_extra(self) -> np.ndarray:
-        return np.ones(self.k)
+        return np.full(self.k, self.observed_unit)
+
+    def _curve_at_mean(self) -> bool:
+        return self.params.curve_budget == "curriculum-mean"
+
+    def curve_protagonist(self) -> SACPolicy:
+        if not self._curve_at_mean():
+            return self.protagonist()
+        return SACPolicy(self.protagonist_player, self.evaluation_rngs["protagonist"],
+                         lambda: self.curve_fraction * self.observed_unit)
+
+    def curve_adversary(self) -> Policy | None:
+        if not self._curve_at_mean():
+            return self.adversary()
+        own = SACPolicy(self.adversary_player, self.evaluation_rngs["adversary"],
+                        lambda: self.curve_fraction * self.observed_unit)
+        return _Limited(own, lambda: self.curve_fraction, self.params.force_limit == "scale")
 
     # --- checkpoint (at iteration boundaries, where latents and pairs are spent) ------------------
     def extra_state(self) -> dict[str, Any]:

@@ -56,6 +56,11 @@ class MixedNEParams(SACParams):
         "compounded, the authors' code: its base is also decayed by (1 - sgld_noise_decay) to the "
         "half of the updates done, so the two decays multiply"
     )
+    vs_adversary: Literal["none", "mixture"] = added_option(
+        "none", "the final evaluation's adversary point: none (the nominal and robustness points "
+        "play the protagonist's actor alone), or the executed mixture of both actors at delta, "
+        "the authors' 'vs internal adversary'"
+    )
 
 
 def build(params: MixedNEParams, ctx: AgentContext) -> Agent:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from qarl_bench.api import AgentContext
+from qarl_bench.api import AgentContext, Policy
 from qarl_bench.errors import UserError
 from qarl_bench.sac import SACFamilyAgent, SACPolicy
 from qarl_bench.sac.mixedne import MixedNELearner
@@ -48,3 +48,12 @@ class MixedNEAgent(SACFamilyAgent):
     def protagonist(self) -> SACPolicy:
         # delta = 0: the protagonist's actor alone
         return SACPolicy(self.core, self.evaluation_rngs["protagonist"], self.protagonist_extra)
+
+    def adversary_point(self) -> tuple[Policy, Policy | None] | None:
+        if self.params.vs_adversary == "none":
+            return None
+        # The pair's own act: (1 - delta) protagonist + delta adversary, its exploration noise when
+        # stochastic, drawn from the protagonist's evaluation streams.
+        mixture = SACPolicy(self.protagonist_player, self.evaluation_rngs["protagonist"],
+                            self.protagonist_extra)
+        return mixture, None

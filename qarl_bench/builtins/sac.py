@@ -4,15 +4,21 @@ when a trial trains, so that ``validate`` and ``plan`` stay light."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
 
 class SACAlgorithmParams(SACParams):
     """Soft actor-critic settings (defaults: the QARL paper's)."""
+
+    vs_adversary: Literal["none", "zero-force"] = added_option(
+        "none", "the final evaluation's adversary point: none (SAC has no adversary), or its "
+        "protagonist against a zero-force adversary, a nominal episode on the adversary point's "
+        "seeds (the authors' code), so that normalise: same-measure has a SAC reference there"
+    )
 
 
 def build(params: SACAlgorithmParams, ctx: AgentContext) -> Agent:

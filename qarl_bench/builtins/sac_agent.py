@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from qarl_bench.api import AgentContext
+from qarl_bench.api import AgentContext, Policy
 from qarl_bench.sac import SACFamilyAgent
 
 if TYPE_CHECKING:
@@ -22,3 +22,8 @@ class SACAgent(SACFamilyAgent):
             {"train/return": result.mean_return(s), **logs}
             for s, logs in enumerate(self.player_logs())
         ]
+
+    def adversary_point(self) -> tuple[Policy, Policy | None] | None:
+        if self.params.vs_adversary == "none":
+            return None
+        return self.protagonist(), None  # no force: the zero-force adversary

@@ -116,9 +116,11 @@ def evaluate(
     how many points will be played, before the first (for progress).
     """
     adversary = agent.adversary()
+    # Without a trained adversary, the agent may still name the pair its adversary point plays.
+    pair = agent.adversary_point() if adversary is None else None
     points = [
         p
-        for p in plan_points(decl, cfg, has_adversary=adversary is not None)
+        for p in plan_points(decl, cfg, has_adversary=adversary is not None or pair is not None)
         if (p.kind, p.point) not in skip
         and (p.kind != "best_response" or train_best_response is not None)
     ]
@@ -130,13 +132,13 @@ def evaluate(
     envs = [make_env() for _ in range(k)]
     try:
         for point in points:
-            opponent = None
+            player, opponent = protagonist, None
             if point.kind == "adversary":
-                opponent = adversary
+                player, opponent = (protagonist, adversary) if pair is None else pair
             elif point.kind == "best_response":
                 assert train_best_response is not None and cfg.best_response is not None
                 opponent = train_best_response(agent, make_env, cfg.best_response)
-            returns = _play(envs, protagonist, opponent, point, cfg)
+            returns = _play(envs, player, opponent, point, cfg)
             for i in range(k):
                 yield i, _row(point, returns[i])
     finally:

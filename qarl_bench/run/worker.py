@@ -307,7 +307,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     for it in range(start, min(iterations, job.stop_after or iterations)):
         records = agent.train_iteration(it)
         seeds = _curve_seeds(evaluation, cfg, it, k, curve_episodes)
-        protagonist = agent.protagonist()
+        protagonist = agent.curve_protagonist()
         nominal = run_episodes(curve_envs, protagonist, None, seeds, deterministic).mean(axis=1)
         adversary = agent.curve_adversary()
         against = (run_episodes(curve_envs, protagonist, adversary, seeds, deterministic).mean(axis=1)

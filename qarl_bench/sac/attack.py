@@ -17,6 +17,12 @@ inside the ball. The attack is given the objective's gradient; the objectives CA
 - the protagonist's own critic, min of the twin Q(s, a) (``gradient_of``, by autograd): the action
   it values least.
 
+``released_attack`` is the variant of the authors' released code (``attack_variant: released``):
+plain gradient steps from a0, without projecting, until no element moves by more than ``tolerance``
+(two steps, then at most ``steps`` more), then one projection of the whole move onto the ball, and
+no clip to [-1, 1]. Its density objective (``gaussian_density_gradient``) is the per-dimension
+density of the policy's pre-tanh Gaussian N(mean, std) evaluated at the squashed action itself.
+
 Shapes: actions (..., A) with any leading batch dimensions, e.g. (K, A) for K seeds with one
 environment each, or (K, B, A); the radius is a number or broadcasts against (...,).
 """
@@ -139,3 +145,51 @@ def attack(
         if not bool(active.any()):
             break
     return current.to(action.dtype)
+
+
+def gaussian_density_gradient(mean: torch.Tensor, log_std: torch.Tensor) -> Gradient:
+    """The gradient of the summed per-dimension densities of the pre-tanh Gaussian N(mean, std) at
+    the action itself (not at atanh of it), as the released attack differentiates them:
+    dN(a; mean, std)/da = -N(a; mean, std) (a - mean) / std^2."""
+    mean, log_std = mean.double(), log_std.double()
+    variance = (2 * log_std).exp()
+
+    def gradient(action: torch.Tensor) -> torch.Tensor:
+        a = action.double()
+        density = (-0.5 * (a - mean).pow(2) / variance - log_std
+                   - 0.5 * math.log(2 * math.pi)).exp()
+        return -density * (a - mean) / variance
+
+    return gradient
+
+
+def released_attack(
+    action: torch.Tensor,
+    gradient: Gradient,
+    radius: torch.Tensor | float,
+    *,
+    norm: Norm = "l2",
+    lr: float = 3.0,
+    steps: int = 25,
+    tolerance: float = 1e-3,
+) -> torch.Tensor:
+    """The attacked actions (..., A) of the released code's attack, for actions (..., A)."""
+    project = PROJECTIONS[norm]
+    start = action.detach().double()
+    radius = torch.as_tensor(radius, dtype=torch.float64, device=start.device)
+
+    def step(a: torch.Tensor) -> torch.Tensor:
+        return a - lr * torch.nan_to_num(gradient(a), nan=0.0).clamp(-_MAX_GRAD, _MAX_GRAD)
+
+    previous = step(start)
+    current = step(previous)
+    # Each environment stops at its own first small move, as the per-environment loop did.
+    active = (current - previous).abs().amax(dim=-1) > tolerance
+    for _ in range(steps):
+        if not bool(active.any()):
+            break
+        moved = step(current)
+        still = (moved - current).abs().amax(dim=-1) > tolerance
+        current = torch.where(active.unsqueeze(-1), moved, current)
+        active = active & still
+    return (start + project(current - start, radius)).to(action.dtype)

@@ -83,3 +83,32 @@ def test_stored_action_attacked_keeps_the_executed_action():
     stored = buffer.data[:, buffer.size - steps : buffer.size, 1].numpy()
     np.testing.assert_array_equal(stored, executed)
     assert "stored_action" not in CATParams().model_dump()
+
+
+@pytest.mark.parametrize("variant", ["projected", "released"])
+def test_vs_adversary_attack_plays_a_fresh_attack_at_the_target_radius(variant):
+    agent = make_agent(radius=0.3, attack_variant=variant)
+    agent.train_iteration(0)  # radius 0 in training so far
+    assert make_agent(radius=0.3).adversary_point() is None
+    agent = make_agent(radius=0.3, attack_variant=variant, vs_adversary="attack")
+    agent.train_iteration(0)
+    policy, opponent = agent.adversary_point()
+    assert opponent is None
+    obs = np.linspace(-1, 1, 2)[:, None]
+    own = agent.protagonist().act(obs, deterministic=True)
+    attacked = policy.act(obs, deterministic=True)
+    moved = np.abs(attacked - own)
+    assert (moved <= 0.3 + 1e-6).all() and moved.max() > 0.05
+
+
+def test_the_released_variant_trains_with_its_attack():
+    agent = make_agent(radius=0.3, attack_variant="released")
+    steps = 20
+    for it in range(10):
+        logs = agent.train_iteration(it)
+    executed = np.array([env.actions[-steps:] for env in agent.envs])
+    buffer = agent.protagonist_player.buffer
+    stored = buffer.data[:, buffer.size - steps : buffer.size, 1].numpy()
+    moved = np.abs(executed - stored)
+    assert (moved <= 0.3 + 1e-6).all() and moved.max() > 0.05
+    assert logs[0]["attack/radius"] == 0.3

@@ -179,3 +179,44 @@ def test_it_takes_the_self_paced_teacher_by_default_and_the_linear_schedule_by_n
     trials = resolve_file(suite).trials
     assert [(t.algorithm_label, t.curriculum) for t in trials] == [
         ("force-curriculum", "self-paced-gamma"), ("force-curriculum[linear]", "linear")]
+
+
+def test_stored_action_executed_keeps_the_clipped_adversary_action():
+    latents = [0.04, 0.03]  # budgets 0.22 and 0.42
+    agent = make_agent(curriculum=lambda: Scripted(latents), stored_action="executed")
+    for it in range(2):
+        agent.train_iteration(it)
+    buffer = agent.adversary_player.buffer
+    stored = buffer.data[:, : buffer.size, 2].numpy()  # obs 1 + budget 1, then the action
+    budget = buffer.data[:, : buffer.size, 1].numpy()  # the appended F / Fmax of its episode
+    assert (np.abs(stored) <= budget + 1e-6).all()
+    assert np.isclose(np.abs(stored), budget, atol=1e-6).any()  # clipped to the budget
+
+
+def test_budget_observation_force_appends_the_force_itself():
+    latents = [0.04, 0.03]
+    agent = make_agent(curriculum=lambda: Scripted(latents), budget_observation="force")
+    bound = agent.spec.adversary_bounds[0]
+    plan = agent.plan(0)
+    np.testing.assert_allclose(plan.values, budget_fraction([latents] * 2, agent.params) * bound)
+    np.testing.assert_allclose(agent.protagonist_extra(), [bound, bound])
+
+
+def test_curve_budget_curriculum_mean_plays_the_curve_at_the_trained_mean():
+    latents = [0.04, 0.03]  # mean 0.035: budget 0.32
+    agent = make_agent(curriculum=lambda: Scripted(latents), curve_budget="curriculum-mean")
+    agent.train_iteration(0)
+    obs = np.zeros((2, 1))
+    at_mean = torch.tensor([[0.0, 0.32], [0.0, 0.32]])
+    expected = agent.protagonist_player.act(at_mean, None).numpy()
+    np.testing.assert_allclose(agent.curve_protagonist().act(obs, True), expected, rtol=1e-5)
+    own = agent.adversary_player.act(at_mean, None).numpy()
+    np.testing.assert_allclose(agent.curve_adversary().act(obs, True), np.clip(own, -0.32, 0.32),
+                               rtol=1e-5)
+    # the final evaluation still gives the whole bound
+    whole = agent.protagonist_player.act(torch.tensor([[0.0, 1.0], [0.0, 1.0]]), None).numpy()
+    np.testing.assert_allclose(agent.protagonist().act(obs, True), whole, rtol=1e-6)
+    default = make_agent(curriculum=lambda: Scripted(latents))
+    default.train_iteration(0)
+    np.testing.assert_allclose(default.curve_protagonist().act(obs, True),
+                               default.protagonist().act(obs, True))

@@ -159,3 +159,17 @@ def test_its_capabilities_need_no_force_adversary():
     caps = default_registry().get("algorithm", "mixedne-ld").capabilities
     assert not caps.needs_adversary and not caps.uses_curriculum
     assert caps.phases_per_iteration == 1 and caps.seed_batching
+
+
+def test_vs_adversary_mixture_plays_the_pair_at_delta():
+    assert make_agent().adversary_point() is None
+    agent = make_agent(vs_adversary="mixture")
+    agent.train_iteration(0)
+    policy, opponent = agent.adversary_point()
+    assert opponent is None
+    obs = np.linspace(-1, 1, 2)[:, None]
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    pair = agent.protagonist_player
+    mixed = (0.9 * pair.core.actor(x.unsqueeze(1)) + 0.1 * pair.adversary_actor(x.unsqueeze(1)))
+    np.testing.assert_allclose(policy.act(obs, True), mixed.squeeze(1).detach().numpy(), rtol=1e-5)
+    assert not np.allclose(policy.act(obs, True), agent.protagonist().act(obs, True))

@@ -114,3 +114,13 @@ def test_runs_on_cuda():
     agent.train_iteration(0)
     assert agent.protagonist_player.buffer.data.is_cuda
     assert agent.protagonist().act(np.zeros((2, 1)), False).shape == (2, 1)
+
+
+def test_vs_adversary_zero_force_is_its_protagonist_without_force():
+    assert SACAgent(SACAlgorithmParams(**SMALL), toy_context(seeds=[0])).adversary_point() is None
+    agent = SACAgent(SACAlgorithmParams(**SMALL, vs_adversary="zero-force"), toy_context(seeds=[0]))
+    policy, opponent = agent.adversary_point()
+    obs = np.zeros((1, 1))
+    assert opponent is None
+    assert np.array_equal(policy.act(obs, True), agent.protagonist().act(obs, True))
+    assert "vs_adversary" not in SACAlgorithmParams(**SMALL).model_dump()  # ids stay at the default

@@ -313,3 +313,15 @@ def test_cartpole_swingup_real_physics():
 def evaluate_once_nominal(agent, make_env, decl):
     cfg = EvaluationConfig(episodes=2, adversary=False, sweeps=False, grid=False)
     return next(iter(evaluate(agent, make_env, decl, cfg, 1)))[1].returns
+
+
+def test_an_agent_without_adversary_may_name_the_pair_of_its_adversary_point():
+    class Pair(RandomAgent):
+        def adversary_point(self):
+            return ConstantPolicy(0.5, dim=1), ConstantPolicy(0.25)
+
+    cfg = EvaluationConfig(episodes=2, sweeps=False, grid=False)
+    rows, _ = run(make_agent(1, cls=Pair), cfg, 1)
+    assert [r.kind for _, r in rows] == ["nominal", "adversary"]
+    seeds = episode_seeds(cfg, "adversary", 0, 2)
+    np.testing.assert_allclose(rows[1][1].returns, [expected(int(s), push=0.5) for s in seeds])

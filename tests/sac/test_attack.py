@@ -7,9 +7,11 @@ import torch
 from qarl_bench.sac.attack import (
     attack,
     density_gradient,
+    gaussian_density_gradient,
     gradient_of,
     project_l1,
     project_l2,
+    released_attack,
     squashed_gaussian_density,
 )
 
@@ -110,3 +112,34 @@ def test_it_stops_once_the_actions_stop_moving():
     one_step = attack(action, gradient, 0.3, steps=1)
     assert torch.equal(attack(action, gradient, 0.3, tolerance=10.0), one_step)
     assert not torch.equal(attack(action, gradient, 0.3, lr=0.01), one_step)
+
+
+def test_the_released_variant_descends_unprojected_then_projects_once_without_clipping():
+    """A constant gradient: 2 + steps plain steps of lr * g (it never stops moving), then one
+    projection of the whole move onto the ball, and nothing clips the result to [-1, 1]."""
+    start = torch.tensor([[0.95, 0.0], [0.0, 0.0]], dtype=torch.float64)
+    g = torch.tensor([-1.0, 0.0], dtype=torch.float64)
+    out = released_attack(start, lambda a: g.expand_as(a), torch.tensor([0.2, 100.0]), lr=0.1,
+                          steps=3)
+    np.testing.assert_allclose(out.numpy(), [[1.15, 0.0], [0.5, 0.0]])  # 5 steps of 0.1 on the 2nd
+
+
+def test_the_released_variant_stops_at_its_first_small_move():
+    calls = []
+
+    def gradient(a):
+        calls.append(a.clone())
+        return torch.zeros_like(a)
+
+    out = released_attack(torch.full((3, 2), 0.3), gradient, 0.5, steps=25)
+    assert len(calls) == 2  # the two unconditional steps, then no element moved
+    np.testing.assert_allclose(out.numpy(), 0.3)
+
+
+def test_the_released_density_gradient_is_the_pre_tanh_gaussians_at_the_action():
+    mean, log_std = torch.tensor([[0.2, -0.4]]), torch.tensor([[-0.5, 0.1]])
+    action = torch.tensor([[0.5, 0.3]], dtype=torch.float64, requires_grad=True)
+    normal = torch.distributions.Normal(mean.double(), log_std.double().exp())
+    (expected,) = torch.autograd.grad(normal.log_prob(action).exp().sum(), action)
+    got = gaussian_density_gradient(mean, log_std)(action.detach())
+    np.testing.assert_allclose(got.numpy(), expected.numpy(), rtol=1e-10)
