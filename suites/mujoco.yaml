@@ -60,8 +60,9 @@ profiles:
   # The authors' protocol where it differs from our defaults (docs/paper-protocol.md, row by row):
   # stochastic evaluation; masses written without recomputing MuJoCo's derived constants; two
   # masses each on acrobot and ball_in_cup; QARL's final adversary at temperature 0; RARL's
-  # quadruped adversary of 64 units; MixedNE-LD's and CAT's released variants; scores relative to
-  # SAC's value of the same measure.
+  # quadruped adversary of 64 units; Force-Curriculum's, MixedNE-LD's and CAT's released variants;
+  # an adversary point for SAC (zero force), MixedNE-LD (its mixture) and CAT (a fresh attack); scores
+  # relative to SAC's value of the same measure.
   paper:
     evaluation: {deterministic: false}
     report: {normalise: same-measure}
@@ -97,7 +98,7 @@ profiles:
       - {preset: quadruped-walk, robustness: {torso_mass: {recompute_constants: false}}}
       - {preset: quadruped-run, robustness: {torso_mass: {recompute_constants: false}}}
     algorithms:
-      - sac
+      - {name: sac, params: {vs_adversary: zero-force}}
       - {name: rarl,
          environments: [cheetah-run, walker-walk, walker-run, hopper-hop, cartpole-balance,
                         cartpole-balance_sparse, cartpole-swingup, cartpole-swingup_sparse,
@@ -106,10 +107,11 @@ profiles:
       - {name: rarl, params: {adversary_hidden: [64, 64, 64]},
          environments: [quadruped-walk, quadruped-run]}
       - {name: qarl, label: qarl, curriculum: qarl-default, params: {final_adversary_temperature: zero}}
-      - force-curriculum
+      - {name: force-curriculum, params: {stored_action: executed, budget_observation: force,
+                                          curve_budget: curriculum-mean}}
       - {name: mixedne-ld, params: {delta: 0.1, adversary_bound: task, update_order: sequential,
-                                    noise_schedule: compounded}}
-      - {name: cat, params: {stored_action: attacked}}
+                                    noise_schedule: compounded, vs_adversary: mixture}}
+      - {name: cat, params: {stored_action: attacked, attack_variant: released, vs_adversary: attack}}
 
   # The paper's comparison at a size this 2-core machine runs in about 80 minutes (reports/mujoco-repro,
   # README "What the repro profile shows"): cartpole-balance, where SAC under the paper's settings rose
