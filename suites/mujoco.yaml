@@ -61,10 +61,12 @@ profiles:
   # stochastic evaluation; masses written without recomputing MuJoCo's derived constants; two
   # masses each on acrobot and ball_in_cup; QARL's final adversary at temperature 0; RARL's
   # quadruped adversary of 64 units; Force-Curriculum's, MixedNE-LD's and CAT's released variants;
-  # an adversary point for SAC (zero force), MixedNE-LD (its mixture) and CAT (a fresh attack); scores
-  # relative to SAC's value of the same measure.
+  # an adversary point for SAC (zero force), MixedNE-LD (its mixture) and CAT (a fresh attack); self-paced
+  # teachers that keep updating past their target; scores relative to SAC's value of the same measure.
   paper:
     evaluation: {deterministic: false}
+    curricula:
+      qarl-default: {name: self-paced-gamma, after_target: continue}
     report: {normalise: same-measure}
     environments:
       - {preset: cheetah-run, robustness: {torso_mass: {recompute_constants: false}}}
@@ -107,8 +109,9 @@ profiles:
       - {name: rarl, params: {adversary_hidden: [64, 64, 64]},
          environments: [quadruped-walk, quadruped-run]}
       - {name: qarl, label: qarl, curriculum: qarl-default, params: {final_adversary_temperature: zero}}
-      - {name: force-curriculum, params: {stored_action: executed, budget_observation: force,
-                                          curve_budget: curriculum-mean}}
+      - {name: force-curriculum, label: force-curriculum,
+         curriculum: {name: self-paced-gamma, after_target: continue},
+         params: {stored_action: executed, budget_observation: force, curve_budget: curriculum-mean}}
       - {name: mixedne-ld, params: {delta: 0.1, adversary_bound: task, update_order: sequential,
                                     noise_schedule: compounded, vs_adversary: mixture}}
       - {name: cat, params: {stored_action: attacked, attack_variant: released, vs_adversary: attack}}

@@ -63,6 +63,20 @@ def test_every_step_stays_inside_the_trust_region_and_reaches_the_target_in_abou
     assert teacher.shape == 1.0 and teacher.accepted == steps
 
 
+
+def test_after_target_continue_keeps_updating_from_where_it_reached_the_target():
+    teacher = SelfPacedGamma(SelfPacedGammaParams(after_target="continue"))
+    steps = 0
+    while not teacher.target_reached and steps < 40:
+        _run(teacher, lambda v: np.full(len(v), 50.0), 1, seed=steps)
+        steps += 1
+    assert teacher.target_reached and teacher.shape != 1.0  # no snap: where its last step ended
+    reached, accepted = teacher.shape, teacher.accepted
+    _run(teacher, lambda v: np.full(len(v), 50.0), 2, seed=99)
+    assert teacher.accepted > accepted  # it goes on stepping toward the target
+    assert abs(teacher.shape - 1.0) <= abs(reached - 1.0)
+    assert "after_target" not in SelfPacedGammaParams().model_dump()  # ids stay at the default
+
 def test_returns_below_xi_do_not_move_it():
     teacher = SelfPacedGamma(SelfPacedGammaParams())
     shapes = _run(teacher, lambda v: np.full(len(v), 9.9), 3)

@@ -73,8 +73,9 @@ def schema_default(parts: list[str]) -> Any:
     elif head == "robustness":
         model = PerturbationDecl
     else:
-        component = default_registry().find("algorithm", head)
-        assert component is not None, f"no algorithm {head!r}"
+        registry = default_registry()
+        component = registry.find("algorithm", head) or registry.find("curriculum", head)
+        assert component is not None, f"no algorithm or curriculum {head!r}"
         model = component.params
     assert field in model.model_fields, f"{model.__name__} has no field {field!r}"
     info = model.model_fields[field]
@@ -100,6 +101,10 @@ def resolved(plan, parts: list[str], envs: list[str] | None) -> list[Any]:
                 out.append(getattr(decls[name], field) if name in decls else ABSENT)
         elif trial.algorithm == head:
             params = default_registry().get("algorithm", head).params.model_validate(trial.params)
+            out.append(getattr(params, field))
+        elif trial.curriculum == head:
+            params = default_registry().get("curriculum", head).params.model_validate(
+                trial.curriculum_params)
             out.append(getattr(params, field))
     return out
 

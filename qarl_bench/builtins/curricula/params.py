@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, PositiveFloat, PositiveInt
 
-from qarl_bench.api import Params
+from qarl_bench.api import Params, added_option
 
 
 class SelfPacedGammaParams(Params):
@@ -16,6 +18,11 @@ class SelfPacedGammaParams(Params):
     buffer_size: PositiveInt = Field(30, description="(value, return) pairs per update (M)")
     target_kl: PositiveFloat = Field(
         0.01, description="the target is reached once KL(current || target) is below this"
+    )
+    after_target: Literal["snap", "continue"] = added_option(
+        "snap", "once the target is reached: snap, the teacher samples from the target and stops "
+        "updating; continue, it keeps taking its constrained steps toward the target (the authors' "
+        "code, which only drops its bound on the shape there)"
     )
 
 

@@ -12,7 +12,8 @@ with ``scipy.optimize.minimize(method="trust-constr")`` over log k (so k stays p
 gradients and Hessians by autograd, and clears the buffer. It only tries when the current
 performance, mean_i J_i, already reaches xi. A step is taken on success, or on failure when every
 constraint holds and the objective improved. Once KL(p_k || p_target) < 0.01 the target is reached:
-the teacher then samples from the target and stops updating.
+the teacher then samples from the target and stops updating (``after_target: continue``: it goes on
+updating from where it is, as the authors' code does).
 """
 
 from __future__ import annotations
@@ -124,13 +125,14 @@ class SelfPacedGamma(Curriculum):
     def _check_target(self) -> None:
         if self.kl(self.shape, self.params.target_shape) < self.params.target_kl:
             self.target_reached = True
-            self.shape = self.params.target_shape
+            if self.params.after_target == "snap":
+                self.shape = self.params.target_shape
 
     def update(self, values: np.ndarray, returns: np.ndarray) -> bool:
         """One teacher step from M pairs; True when the distribution moved."""
         self.updates += 1
         p = self.params
-        if self.target_reached:
+        if self.target_reached and p.after_target == "snap":
             return False
         if float(np.mean(returns)) < p.xi:
             self.below_xi += 1
