@@ -5,7 +5,9 @@ critic's value) inside an L2 (or L1) ball. The ball's radius is the curriculum: 
 of the iterations, then linear up to the target radius at 80%, then constant. The replay buffer keeps
 the protagonist's own action, so its critic learns what an intended action is worth under attack
 (``stored_action: attacked`` keeps the executed one, as the authors' code does). One phase per
-iteration; evaluation plays the protagonist unattacked. Needs no force adversary.
+iteration; evaluation plays the protagonist unattacked (``vs_adversary: attack`` adds an adversary
+point under a fresh attack at the target radius). ``attack_variant: released`` is the authors'
+attack (``qarl_bench.sac.attack.released_attack``). Needs no force adversary.
 
 The agent, and its radius schedule ``radius_at``, are in ``cat_agent.py``, imported (with torch) only
 when a trial trains."""

@@ -11,7 +11,10 @@ so T = 0.05 gives 0.02 and T = 0.001 the full bound. The ``linear`` curriculum r
 the simpler schedule: F rises linearly from 0.02 to 1 over the first 2/3 of the iterations. Each
 iteration draws one T per episode; episode i of the adversary phase and of the protagonist phase both
 use T_i, and all (T, discounted protagonist return) pairs go to the seed's curriculum, as in QARL.
-Evaluation gives the adversary the whole bound and both players see F / Fmax = 1.
+Evaluation gives the adversary the whole bound and both players see F / Fmax = 1 (the learning
+curve too, unless ``curve_budget: curriculum-mean``). The authors' variants are options:
+``stored_action: executed`` (the adversary learns from its clipped action), ``budget_observation:
+force`` (F itself is appended) and ``curve_budget: curriculum-mean``.
 
 The agent, and the map ``budget_fraction``, are in ``force_curriculum_agent.py``, imported (with torch)
 only when a trial trains.
