@@ -5,7 +5,9 @@ critic's value) inside an L2 (or L1) ball. The ball's radius is the curriculum: 
 of the iterations, then linear up to the target radius at 80%, then constant. The replay buffer keeps
 the protagonist's own action, so its critic learns what an intended action is worth under attack
 (``stored_action: attacked`` keeps the executed one, as the authors' code does). One phase per
-iteration; evaluation plays the protagonist unattacked. Needs no force adversary.
+iteration; evaluation plays the protagonist unattacked (``vs_adversary: attack`` adds an adversary
+point under a fresh attack at the target radius). ``attack_variant: released`` is the authors'
+attack (``qarl_bench.sac.attack.released_attack``). Needs no force adversary.
 
 The agent, and its radius schedule ``radius_at``, are in ``cat_agent.py``, imported (with torch) only
 when a trial trains."""
@@ -26,7 +28,8 @@ class CATParams(SACParams):
 
     radius: NonNegativeFloat = Field(
         1.0, description="target radius of the attack's ball in action space (actions in [-1, 1]; "
-        "the released attack's default budget)"
+        "the released attack's default budget; the authors' runs took it from their "
+        "--new_adv_max_force flag, whose values are not in their repository)"
     )
     norm: Literal["l2", "l1"] = Field("l2", description="the ball's norm")
     objective: Literal["density", "value"] = Field(
@@ -46,6 +49,16 @@ class CATParams(SACParams):
         "intended", "the action the replay buffer keeps: the protagonist's own (its critic values "
         "intentions under attack), or the attacked, executed one (the authors' code, whose attack "
         "adds to the stored action in place)"
+    )
+    attack_variant: Literal["projected", "released"] = added_option(
+        "projected", "projected: every step projected onto the ball and clipped to [-1, 1], the "
+        "density that of the squashed Gaussian; released, the authors' code: unprojected steps "
+        "(two, then at most attack_steps more), one projection at the end, no clip, the density "
+        "that of the pre-tanh Gaussian evaluated at the squashed action"
+    )
+    vs_adversary: Literal["none", "attack"] = added_option(
+        "none", "the final evaluation's adversary point: none (CAT has no force adversary), or its "
+        "protagonist under a fresh attack at the target radius (the authors' code)"
     )
 
     @model_validator(mode="after")

@@ -11,7 +11,10 @@ so T = 0.05 gives 0.02 and T = 0.001 the full bound. The ``linear`` curriculum r
 the simpler schedule: F rises linearly from 0.02 to 1 over the first 2/3 of the iterations. Each
 iteration draws one T per episode; episode i of the adversary phase and of the protagonist phase both
 use T_i, and all (T, discounted protagonist return) pairs go to the seed's curriculum, as in QARL.
-Evaluation gives the adversary the whole bound and both players see F / Fmax = 1.
+Evaluation gives the adversary the whole bound and both players see F / Fmax = 1 (the learning
+curve too, unless ``curve_budget: curriculum-mean``). The authors' variants are options:
+``stored_action: executed`` (the adversary learns from its clipped action), ``budget_observation:
+force`` (F itself is appended) and ``curve_budget: curriculum-mean``.
 
 The agent, and the map ``budget_fraction``, are in ``force_curriculum_agent.py``, imported (with torch)
 only when a trial trains.
@@ -23,7 +26,7 @@ from typing import Any, Literal
 
 from pydantic import Field, PositiveFloat, model_validator
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities
+from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
@@ -42,6 +45,21 @@ class ForceCurriculumParams(SACParams):
     force_limit: Literal["clip", "scale"] = Field(
         "clip", description="clip: the adversary's action is clipped to +-F (the paper's); scale: "
         "it is multiplied by F"
+    )
+    stored_action: Literal["intended", "executed"] = added_option(
+        "intended", "the adversary action its replay buffer keeps under force_limit clip: its own "
+        "(intended) one, or the one clipped to +-F that the environment executed (the authors' code "
+        "clips the action in place before it enters the transition)"
+    )
+    budget_observation: Literal["fraction", "force"] = added_option(
+        "fraction", "the budget appended to both players' observations: F / Fmax in [0, 1], or the "
+        "force F itself in the task's units (the authors' code; Fmax is the bound of the "
+        "adversary's first dimension)"
+    )
+    curve_budget: Literal["bound", "curriculum-mean"] = added_option(
+        "bound", "the budget of the learning curve's episodes (both players see it; the adversary is "
+        "clipped to it): the whole bound, or the budget of the curriculum's mean latent (the "
+        "authors' code); the final evaluation always gives the whole bound"
     )
 
     @model_validator(mode="after")
