@@ -479,8 +479,17 @@ def cmd_report(args: argparse.Namespace) -> int:
         if manifest.exists():
             name = "manifest.json" if len(runs) == 1 else f"manifest-{run.name}.json"
             shutil.copyfile(manifest, out / name)
-    print(f"report written to {out} ({len(written)} files); open {out / 'index.html'}")
+    print(f"report written to {out} ({len(written)} files){_open_hint(out, written)}")
     return 0
+
+
+def _open_hint(out: Path, written) -> str:
+    """"; open OUT/index.html" (else index.md) when the report wrote it, else nothing."""
+    names = {Path(p).resolve() for p in written}
+    for page in ("index.html", "index.md"):
+        if (out / page).resolve() in names:
+            return f"; open {out / page}"
+    return ""
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:

@@ -140,6 +140,10 @@ def test_report_overrides_are_checked_and_applied(tmp_path):
                 "markdown,csv", "--reference", "qarl")
     assert good.returncode == 0, good.stderr
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["index.md", "results.csv"]
+    assert "index.html" not in good.stdout, good.stdout  # it names only what it wrote
+    assert good.stdout.rstrip().endswith(f"open {Path('r') / 'index.md'}"), good.stdout
+    csv_only = qarl(tmp_path, "report", str(run), "--out", "c", "--formats", "csv")
+    assert csv_only.returncode == 0 and "open" not in csv_only.stdout, csv_only.stdout
     md = (tmp_path / "r" / "index.md").read_text()
     assert "Statistic over seeds: mean" in md and "Probability of improvement over qarl" in md
 
