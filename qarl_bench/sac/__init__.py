@@ -24,7 +24,7 @@ _WHERE = {
     "SAC": "learner",
     "SACParams": "params",
     "BatchedLinear": "nets", "BatchedMLP": "nets", "TanhGaussianActor": "nets", "TwinCritic": "nets",
-    "load_numpy_states": "seeding", "load_torch_states": "seeding", "numpy_states": "seeding",
+    "KNOWN_TAGS": "seeding", "load_numpy_states": "seeding", "load_torch_states": "seeding", "numpy_states": "seeding",
     "numpy_streams": "seeding", "per_seed_randn": "seeding", "stream_seed": "seeding",
     "torch_states": "seeding", "torch_streams": "seeding",
 }
@@ -53,6 +53,7 @@ if TYPE_CHECKING:  # for editors and type checkers
     from qarl_bench.sac.nets import BatchedLinear, BatchedMLP, TanhGaussianActor, TwinCritic  # noqa: F401
     from qarl_bench.sac.params import SACParams  # noqa: F401
     from qarl_bench.sac.seeding import (  # noqa: F401
+        KNOWN_TAGS,
         load_numpy_states,
         load_torch_states,
         numpy_states,

@@ -9,7 +9,8 @@ import itertools
 import numpy as np
 import pytest
 
-from qarl_bench.sac.seeding import KNOWN_TAGS, NAMED, numpy_streams, stream_seed, tag_words, torch_streams
+from qarl_bench.sac import KNOWN_TAGS, numpy_streams, stream_seed, torch_streams
+from qarl_bench.sac.seeding import NAMED, tag_words
 
 # Written down from the seeding code before any string could be a tag: the built-ins' numbers rest on
 # these streams, so they must never move.
