@@ -24,7 +24,8 @@ _WHERE = {
     "SAC": "learner",
     "SACParams": "params",
     "BatchedLinear": "nets", "BatchedMLP": "nets", "TanhGaussianActor": "nets", "TwinCritic": "nets",
-    "KNOWN_TAGS": "seeding", "load_numpy_states": "seeding", "load_torch_states": "seeding", "numpy_states": "seeding",
+    "KNOWN_TAGS": "seeding", "load_numpy_states": "seeding", "load_torch_states": "seeding",
+    "numpy_states": "seeding",
     "numpy_streams": "seeding", "per_seed_randn": "seeding", "stream_seed": "seeding",
     "torch_states": "seeding", "torch_streams": "seeding",
 }
