@@ -223,12 +223,18 @@ class EnvironmentComponent:
     the model (e.g. to check body names). ``build(decl, horizon)`` makes one environment.
     ``max_reward_per_step(decl)`` is the largest reward one step can pay (dm_control: 1), or None when
     unknown; ``validate`` warns when a curriculum's threshold exceeds the return that bound allows.
+
+    ``build=None`` makes the component a preset of the backend that ``defaults["component"]`` names
+    (e.g. ``"dm_control"``): that backend builds it, and its ``validate`` and ``max_reward_per_step``
+    serve where the preset gives none. A component with a ``build`` of its own is always built by it:
+    its declarations name it as their ``component`` even where its defaults name another (only a
+    ``build`` that is the named backend's own, as the built-in presets', keeps the backend's name).
     """
 
     name: str
     description: str
     defaults: Mapping[str, Any]
-    build: Callable[[EnvironmentDecl, int], TwoPlayerEnv]
+    build: Callable[[EnvironmentDecl, int], TwoPlayerEnv] | None = None
     validate: Callable[[EnvironmentDecl], list[tuple[tuple[str | int, ...], str]]] | None = None
     tags: tuple[str, ...] = ()
     max_reward_per_step: Callable[[EnvironmentDecl], float | None] | None = None

@@ -124,6 +124,12 @@ class Registry:
         self._add("algorithm", component)
 
     def add_environment(self, component: EnvironmentComponent) -> None:
+        if component.build is None:
+            backend = dict(component.defaults).get("component")
+            if not backend or backend == component.name:
+                raise UserError(
+                    f"environment {component.name!r} has no build: give it one, or name the backend "
+                    "that builds it in its defaults (e.g. defaults={'component': 'dm_control', ...})")
         self._add("environment", component)
 
     def add_curriculum(self, component: CurriculumComponent) -> None:
@@ -167,6 +173,41 @@ class Registry:
         had = [b for b in self.broken if f"{kind} {name}" in b.names]
         shown = had or self.broken
         return "; " + "; ".join(str(b) for b in shown)
+
+
+@dataclass(frozen=True)
+class EnvironmentTarget:
+    """What a registered environment component resolves to. ``component``: the name its declarations
+    carry (what the host looks up to build); ``builder``: that component; ``validate`` and
+    ``max_reward_per_step``: the preset's own, else its backend's."""
+
+    component: str
+    builder: EnvironmentComponent
+    validate: Any
+    max_reward_per_step: Any
+
+
+def environment_target(registry: Registry, component: EnvironmentComponent,
+                       fallback: Registry | None = None) -> EnvironmentTarget:
+    """Who builds ``component``'s declarations. A component with ``build=None`` is a preset of the
+    backend its defaults name; one with its own ``build`` is built by it, unless that build is the
+    named backend's own (the built-in presets: their declarations keep the backend's name, so trial
+    ids stay as they are). ``fallback``: where a backend missing from ``registry`` is looked up.
+    Raises ``UserError`` when the named backend is not registered."""
+    named = dict(component.defaults).get("component", component.name)
+    if named == component.name:
+        return EnvironmentTarget(component.name, component, component.validate,
+                                 component.max_reward_per_step)
+    backend = registry.find("environment", named) or (
+        fallback.find("environment", named) if fallback is not None else None)
+    if component.build is not None and (backend is None or backend.build is not component.build):
+        return EnvironmentTarget(component.name, component, component.validate,
+                                 component.max_reward_per_step)
+    if backend is None:
+        raise UserError(f"environment {component.name!r} is a preset of {named!r}, which is not "
+                        f"registered{did_you_mean(named, registry.names('environment'))}")
+    return EnvironmentTarget(named, backend, component.validate or backend.validate,
+                             component.max_reward_per_step or backend.max_reward_per_step)
 
 
 def _local_plugin_dirs() -> list[Path]:

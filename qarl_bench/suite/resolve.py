@@ -26,7 +26,7 @@ from pydantic import BaseModel, ValidationError
 
 from qarl_bench.api import AlgorithmComponent, CurriculumComponent, EnvironmentComponent, EnvironmentDecl
 from qarl_bench.errors import Problem, SuiteError, UserError, did_you_mean
-from qarl_bench.registry import Registry, default_registry
+from qarl_bench.registry import Registry, default_registry, environment_target
 from qarl_bench.suite.checks import algorithm_problems
 from qarl_bench.suite.loader import Located, load_file
 from qarl_bench.suite.overrides import apply as apply_overrides
@@ -256,16 +256,23 @@ def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl |
                           f"; see `qarl-bench plugins` for the {len(known)} registered"
                           f"{scope.registry.missing('environment', name)}")
         return None
-    decl = scope.validate(EnvironmentDecl, merge_environment(component, entry, data, task), path)
+    try:
+        target = environment_target(scope.registry, component)
+    except UserError as exc:
+        scope.fail(path if isinstance(raw, str) else path + (source_key,), str(exc))
+        return None
+    merged = merge_environment(component, entry, data, task)
+    merged["component"] = target.component  # who builds it: the plugin's own build, or the backend
+    decl = scope.validate(EnvironmentDecl, merged, path)
     if decl is not None:
         if entry.curriculum is not None:
             scope.task_curricula[decl.id] = (entry.curriculum, path + ("curriculum",))
-        bound = component.max_reward_per_step
+        bound = target.max_reward_per_step
         scope.max_rewards[decl.id] = bound(decl) if bound is not None else None
-    if decl is None or component.validate is None:
+    if decl is None or target.validate is None:
         return decl
     try:
-        issues = component.validate(decl)
+        issues = target.validate(decl)
     except Exception as exc:  # the plugin boundary: a broken validator is its component's fault
         scope.fail(path, f"environment {name!r} could not be checked: {type(exc).__name__}: {exc}")
         return None
