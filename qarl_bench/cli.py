@@ -200,7 +200,8 @@ def _parser() -> argparse.ArgumentParser:
                    "A package of its own: pyproject.toml with the qarl_bench entry point, the module "
                    "(a working component to change) and conformance tests (qarl_bench.testing).")
     new.add_argument("name", metavar="NAME", help="the component's name, e.g. my-sac")
-    new.add_argument("--kind", default="algorithm", choices=("algorithm", "curriculum", "metric"))
+    new.add_argument("--kind", default="algorithm",
+                     choices=("algorithm", "environment", "curriculum", "metric"))
     new.add_argument("--out", default=None, help="folder to create (default ./qarl-bench-NAME)")
     return p
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from qarl_bench.errors import UserError
 
-KINDS = ("algorithm", "curriculum", "metric")
+KINDS = ("algorithm", "environment", "curriculum", "metric")
 NAME = re.compile(r"^[a-z][a-z0-9]*(-[a-z0-9]+)*$")
 
 PYPROJECT = '''\
@@ -247,8 +247,59 @@ def test_the_worst_tenth():
     assert plugin.worst_tenth(returns) == 0.5
 '''
 
-TEMPLATES = {"algorithm": (ALGORITHM, ALGORITHM_TEST), "curriculum": (CURRICULUM, CURRICULUM_TEST),
-             "metric": (METRIC, METRIC_TEST)}
+ENVIRONMENT = '''\
+"""``{name}``: describe the task here: what the protagonist is paid for, what the adversary pushes
+and how hard, and which physical parameters the robustness evaluation sweeps.
+
+As generated it is dm_control's pendulum/swingup with an adversary pushing the pole in x and z (up
+to 1 N) and the pole's mass swept from 0.5 to 1.5 times its own: a preset on qarl-bench's dm_control backend.
+``build`` is left out, so the backend named by ``defaults["component"]`` builds it, checks a suite's
+entry against the loaded model (unknown bodies located at FILE:LINE:COL) and bounds its reward.
+Change ``task`` to any dm_control "domain/task" (or ``component`` to "gymnasium" and ``task`` to a
+gymnasium id), and the bodies and parameters to that model's.
+"""
+
+from __future__ import annotations
+
+from qarl_bench import EnvironmentComponent, hookimpl
+
+
+@hookimpl
+def register_environments(registry):
+    registry.add_environment(EnvironmentComponent(
+        name="{name}",
+        description="one line for `qarl-bench plugins` and the suite reference",
+        defaults={{
+            "component": "dm_control", "task": "pendulum/swingup",
+            "adversary": {{"bodies": {{"pole": ["x", "z"]}}, "bound": 1.0}},
+            "robustness": {{
+                "pole_mass": {{"kind": "mass", "body": "pole", "mode": "scale", "range": [0.5, 1.5],
+                              "points": 11}},
+            }},
+        }},
+        tags=("dm_control",),
+    ))
+'''
+
+ENVIRONMENT_TEST = '''\
+import {module} as plugin
+from qarl_bench.testing import Setup, check_algorithm, check_environment, make_context, registry_of
+
+
+def test_conforms(qarl_registry):
+    registry = qarl_registry(plugin)
+    check_environment(registry.get("environment", "{name}"))
+
+
+def test_an_algorithm_trains_on_it():
+    setup = Setup(task="{name}", registry=registry_of(plugin))
+    check_algorithm(registry_of(builtins=True).get("algorithm", "sac"), setup=setup)
+    ctx = make_context(setup)
+    assert ctx.spec.adversary_action_dim == 2 and "pole_mass" in ctx.robustness
+'''
+
+TEMPLATES = {"algorithm": (ALGORITHM, ALGORITHM_TEST), "environment": (ENVIRONMENT, ENVIRONMENT_TEST),
+             "curriculum": (CURRICULUM, CURRICULUM_TEST), "metric": (METRIC, METRIC_TEST)}
 
 
 def write_package(name: str, kind: str = "algorithm", out: Path | None = None) -> Path:

@@ -13,13 +13,15 @@ ROOT = Path(__file__).parents[1]
 
 
 @pytest.mark.parametrize("kind, name", [("algorithm", "my-sac"), ("curriculum", "exp-decay"),
-                                        ("metric", "worst-tenth")])
+                                        ("metric", "worst-tenth"), ("environment", "my-task")])
 def test_the_generated_package_passes_its_tests(kind, name, tmp_path, capsys):
     folder = tmp_path / f"qarl-bench-{name}"
     assert main(["new-plugin", name, "--kind", kind, "--out", str(folder)]) == 0
     assert str(folder) in capsys.readouterr().out
     module = "qarl_bench_" + name.replace("-", "_")
-    assert f'{name} = "{module}"' in (folder / "pyproject.toml").read_text()
+    pyproject = (folder / "pyproject.toml").read_text()
+    assert f'{name} = "{module}"' in pyproject
+    assert 'test = ["pytest>=8"]' in pyproject  # `pip install -e .[test]` brings what runs its tests
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(folder), str(ROOT)]),
            "MUJOCO_GL": "disable"}
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
