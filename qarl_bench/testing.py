@@ -32,7 +32,9 @@ A plugin's environment is found through ``Setup(task=..., registry=registry_of(m
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import io
+import types
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache, partial
@@ -172,7 +174,8 @@ def make_context(setup: Setup = Setup(), *, seeds: Sequence[int] | None = None,
 
 
 def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
-    """A registry holding only the components of ``plugins`` (modules or objects with hookimpls);
+    """A registry holding only the components of ``plugins`` (modules, objects with hookimpls, or
+    ``@hookimpl`` functions themselves);
     ``builtins=True`` adds the built-ins first (what ``resolve_file(..., registry=)`` needs to find
     environments). Installed and local plugins are never loaded, so a test sees only its own."""
     import importlib
@@ -188,6 +191,8 @@ def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
         for name in BUILTINS:
             pm.register(importlib.import_module(name), name=name)
     for plugin in plugins:
+        if inspect.isfunction(plugin):  # a hook function itself, e.g. registry_of(register_environments)
+            plugin = types.SimpleNamespace(**{plugin.__name__: plugin})
         pm.register(plugin)
     pm.check_pending()
     registry = Registry()

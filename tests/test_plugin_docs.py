@@ -107,3 +107,54 @@ def test_the_worked_package_installs_and_passes_its_tests(package, tmp_path):
                            cwd=package, env=env, capture_output=True, text=True, timeout=1500)
     assert tests.returncode == 0, tests.stdout + tests.stderr
     assert "5 passed" in tests.stdout, tests.stdout
+
+
+README = ROOT / "README.md"
+
+
+def test_the_readme_python_blocks_run():
+    """The README's Python (the PettingZoo adapter) runs as written."""
+    bodies = [m["body"] for m in BLOCK.finditer(README.read_text()) if m["run"]]
+    assert any("to_pettingzoo" in b for b in bodies)
+    for i, body in enumerate(bodies):
+        exec(compile(body, f"{README}:run-block-{i}", "exec"), {"__name__": "doc_block"})
+
+
+def test_the_plan_and_trial_fields_are_listed():
+    import dataclasses
+
+    from qarl_bench.errors import Problem
+    from qarl_bench.suite.plan import Plan, Trial
+
+    text = DOC.read_text()
+    names = {f.name for cls in (Plan, Trial, Problem) for f in dataclasses.fields(cls)}
+    missing = sorted(n for n in names | {"id", "group_key", "env_id", "problems"} if f"`{n}`" not in text)
+    assert not missing, f"docs/plugins.md does not list {missing}"
+
+
+def test_the_environment_example_installs_and_is_listed(tmp_path):
+    """examples/qarl-bench-finger-spin is a distribution of its own whose entry point registers
+    finger-spin (its tests and smoke suite run in tox -e plugin-example-environment)."""
+    import shutil
+
+    site = tmp_path / "site"
+    example = ROOT / "examples" / "qarl-bench-finger-spin"
+    source = tmp_path / "source"  # a copy: building writes build/ and *.egg-info beside the sources
+    shutil.copytree(example, source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
+    install = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-index",
+                              "--no-build-isolation", "--target", str(site), str(source)],
+                             capture_output=True, text=True, timeout=600)
+    assert install.returncode == 0, install.stdout + install.stderr
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(ROOT)]), "MUJOCO_GL": "disable"}
+    listed = subprocess.run([sys.executable, "-m", "qarl_bench.cli", "plugins", "--json"], cwd=tmp_path,
+                            env=env, capture_output=True, text=True, timeout=600)
+    assert listed.returncode == 0, listed.stderr
+    described = json.loads(listed.stdout)
+    assert described["broken"] == []
+    assert {(c["kind"], c["name"], c["source"]) for c in described["components"]
+            if c["source"].startswith("qarl-bench-finger")} == {
+        ("environment", "finger-spin", "qarl-bench-finger-spin 0.1.0")}
+    checked = subprocess.run([sys.executable, "-m", "qarl_bench.cli", "validate",
+                              str(example / "smoke.yaml")], cwd=tmp_path, env=env,
+                             capture_output=True, text=True, timeout=600)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
