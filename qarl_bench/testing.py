@@ -479,7 +479,8 @@ def check_environment(component: EnvironmentComponent, registry: Registry | None
       ``validate`` (or its backend's) finds no problem in its defaults;
     - spec: an ``EnvSpec`` whose dimensions match what ``reset`` and ``step`` return (float64
       observations, finite rewards, at most ``max_reward_per_step``), the horizon and gamma of the
-      declaration, one axis name and bound per adversary dimension (none without an adversary);
+      declaration, one axis name (and one bound, if any) per adversary dimension (none without an
+      adversary);
     - seeding: ``reset(seed)`` with the same actions repeats an episode exactly, in the same and in a
       fresh environment; different ``seeds`` start differently (``random_starts=False``: not asked);
     - truncation: ``truncated`` first at step ``horizon``, ``terminated`` only if
@@ -527,8 +528,8 @@ def check_environment(component: EnvironmentComponent, registry: Registry | None
             assert spec.adversary_action_dim > 0, "an adversary is declared, but adversary_action_dim = 0"
             assert len(spec.adversary_axes) == spec.adversary_action_dim, \
                 f"adversary_axes {spec.adversary_axes}: one 'body:axis' per adversary dimension"
-            assert len(spec.adversary_bounds) == spec.adversary_action_dim, \
-                f"adversary_bounds {spec.adversary_bounds}: one bound per adversary dimension"
+            assert len(spec.adversary_bounds) in (0, spec.adversary_action_dim), \
+                f"adversary_bounds {spec.adversary_bounds}: one bound per adversary dimension (or none)"
         nominal = _episode(env, seeds[0], expected_horizon + 1)
         obs, rewards, flags = nominal
         assert obs.shape[1:] == (spec.obs_dim,) and obs.dtype == np.float64, \

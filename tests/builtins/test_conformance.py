@@ -2,7 +2,8 @@
 (``qarl_bench.testing``): each algorithm trains a tiny budget on cartpole-swingup the way the worker
 drives it, resumes from a checkpoint to the same numbers, is deterministic by seed and independent of
 its batch mates, and declares its params and capabilities; each curriculum and metric keeps its
-contract."""
+contract; presets of each kind (contacts and friction, early termination, gymnasium, a fixed start)
+pass check_environment."""
 
 import pytest
 
@@ -37,6 +38,16 @@ def test_metric_conforms(name):
     from qarl_bench.testing import check_metric
 
     check_metric(REGISTRY.get("metric", name))
+
+
+@pytest.mark.parametrize(("name", "random_starts"), [
+    ("cheetah-run", True), ("gym-hopper-torso", True),
+    ("quadruped-walk", False),  # starts at the model's initial pose by design (presets.QUADRUPED_START)
+])
+def test_environment_conforms(name, random_starts):
+    from qarl_bench.testing import check_environment
+
+    check_environment(REGISTRY.get("environment", name), random_starts=random_starts)
 
 
 def test_the_baselines_are_registered():
