@@ -56,8 +56,8 @@ EXAMPLES = {
     "verify": ["qarl-bench verify runs/mujoco-quick --trial 0123456789ab",
                "qarl-bench verify runs/mujoco-quick --trial 0123456789ab --iterations 3"],
     "schema": ["qarl-bench schema", "qarl-bench schema --out docs/suite.schema.json"],
-    "new-plugin": ["qarl-bench new-plugin my-sac", "qarl-bench new-plugin my-teacher --kind curriculum --out "
-                   "plugins-src/my-teacher"],
+    "new-plugin": ["qarl-bench new-plugin my-sac", "qarl-bench new-plugin my-task --kind environment --out "
+                   "plugins-src/my-task"],
 }
 
 
