@@ -39,9 +39,10 @@ def all_components() -> dict[str, Any]:
 
 
 def load(name: str, horizon: int = 500, **overrides: Any) -> TwoPlayerEnv:
-    """Build an environment by preset name ("cheetah-run"), or "dm_control:cartpole/swingup", or
-    "gymnasium:HalfCheetah-v5"; keyword arguments override the preset's declaration key by key
-    (e.g. ``adversary={"bodies": {"torso": ["x"]}, "bound": 2.0}``, ``robustness={}``)."""
+    """Build an environment by preset name ("cheetah-run"), an installed or local plugin's
+    environment ("finger-spin"), "dm_control:cartpole/swingup", or "gymnasium:HalfCheetah-v5";
+    keyword arguments override the preset's declaration key by key (e.g.
+    ``adversary={"bodies": {"torso": ["x"]}, "bound": 2.0}``, ``robustness={}``)."""
     table = all_components()
     if ":" in name:
         backend, task = name.split(":", 1)
@@ -52,11 +53,29 @@ def load(name: str, horizon: int = 500, **overrides: Any) -> TwoPlayerEnv:
     elif name in table:
         defaults = dict(table[name].defaults)
     else:
-        raise UserError(f"unknown environment {name!r}{did_you_mean(name, table)}; known: "
-                        + ", ".join(table))
+        return _load_plugin(name, horizon, overrides, table)
     decl = EnvironmentDecl.model_validate({"id": name, **defaults, **overrides})
     component = table[decl.component]
     problems = component.validate(decl) if component.validate else []
     if problems:
         raise UserError("; ".join(f"{'.'.join(map(str, p))}: {m}" for p, m in problems))
     return component.build(decl, horizon)
+
+
+def _load_plugin(name: str, horizon: int, overrides: dict[str, Any], table: dict[str, Any]) -> TwoPlayerEnv:
+    """An installed or local plugin's environment, built as a suite entry naming it would be."""
+    from qarl_bench.registry import default_registry, environment_target
+
+    registry = default_registry()
+    component = registry.find("environment", name)
+    if component is None:
+        known = registry.names("environment")
+        raise UserError(f"unknown environment {name!r}{did_you_mean(name, known)}; known: "
+                        + ", ".join(known))
+    target = environment_target(registry, component)
+    decl = EnvironmentDecl.model_validate({"id": name, **dict(component.defaults), **overrides,
+                                           "component": target.component})
+    problems = target.validate(decl) if target.validate else []
+    if problems:
+        raise UserError("; ".join(f"{'.'.join(map(str, p))}: {m}" for p, m in problems))
+    return target.builder.build(decl, horizon)

@@ -150,3 +150,27 @@ def test_the_kit_works_on_a_plugin_task():
 def test_an_environment_without_validate_is_refused():
     with pytest.raises(AssertionError, match="validate is None: an unknown adversary body"):
         check_environment(own_build("unchecked"))
+
+
+def test_load_builds_a_local_plugins_task(tmp_path, monkeypatch):
+    from qarl_bench import envs, registry
+
+    folder = tmp_path / "plugins"
+    folder.mkdir()
+    (folder / "finger.py").write_text(textwrap.dedent(f"""\
+        from qarl_bench import EnvironmentComponent, hookimpl
+
+        @hookimpl
+        def register_environments(registry):
+            registry.add_environment(EnvironmentComponent("finger-local", "finger", {FINGER!r}))
+    """))
+    monkeypatch.setenv("QARL_BENCH_PLUGINS", str(folder))
+    registry.default_registry.cache_clear()
+    try:
+        env = envs.load("finger-local", horizon=20)
+        assert env.spec.adversary_axes == ("spinner:ty",) and env.spec.horizon == 20
+        env.close()
+        with pytest.raises(UserError, match="unknown environment 'finger-locall'.*did you mean"):
+            envs.load("finger-locall")
+    finally:
+        registry.default_registry.cache_clear()
