@@ -56,8 +56,8 @@ EXAMPLES = {
     "verify": ["qarl-bench verify runs/mujoco-quick --trial 0123456789ab",
                "qarl-bench verify runs/mujoco-quick --trial 0123456789ab --iterations 3"],
     "schema": ["qarl-bench schema", "qarl-bench schema --out docs/suite.schema.json"],
-    "new-plugin": ["qarl-bench new-plugin my-sac", "qarl-bench new-plugin my-teacher --kind curriculum --out "
-                   "plugins-src/my-teacher"],
+    "new-plugin": ["qarl-bench new-plugin my-sac", "qarl-bench new-plugin my-task --kind environment --out "
+                   "plugins-src/my-task"],
 }
 
 
@@ -200,7 +200,8 @@ def _parser() -> argparse.ArgumentParser:
                    "A package of its own: pyproject.toml with the qarl_bench entry point, the module "
                    "(a working component to change) and conformance tests (qarl_bench.testing).")
     new.add_argument("name", metavar="NAME", help="the component's name, e.g. my-sac")
-    new.add_argument("--kind", default="algorithm", choices=("algorithm", "curriculum", "metric"))
+    new.add_argument("--kind", default="algorithm",
+                     choices=("algorithm", "environment", "curriculum", "metric"))
     new.add_argument("--out", default=None, help="folder to create (default ./qarl-bench-NAME)")
     return p
 
@@ -479,8 +480,17 @@ def cmd_report(args: argparse.Namespace) -> int:
         if manifest.exists():
             name = "manifest.json" if len(runs) == 1 else f"manifest-{run.name}.json"
             shutil.copyfile(manifest, out / name)
-    print(f"report written to {out} ({len(written)} files); open {out / 'index.html'}")
+    print(f"report written to {out} ({len(written)} files){_open_hint(out, written)}")
     return 0
+
+
+def _open_hint(out: Path, written) -> str:
+    """"; open OUT/index.html" (else index.md) when the report wrote it, else nothing."""
+    names = {Path(p).resolve() for p in written}
+    for page in ("index.html", "index.md"):
+        if (out / page).resolve() in names:
+            return f"; open {out / page}"
+    return ""
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:

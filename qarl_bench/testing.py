@@ -19,15 +19,22 @@ defaults valid); it trains (finite curve scalars, counters with ``env_steps`` as
 a checkpoint written after iteration 1 and loaded into a fresh agent ends exactly as an
 uninterrupted run (curves, counters, state and actions); the same seeds give the same results; a
 seed's results do not depend on its batch mates (``seed_batching``); the evaluation policies return
-actions of the right shape in [-1, 1], deterministic ones reproducibly. ``check_curriculum`` and
-``check_metric`` do the same for the other kinds. Every check raises ``AssertionError`` with what
-differed.
+actions of the right shape in [-1, 1], deterministic ones reproducibly. ``check_environment`` checks
+an environment component (spec, seeding, truncation, the adversary's effect, exact restore of
+perturbed physics, located validate errors); ``check_curriculum`` and ``check_metric`` do the same
+for the other kinds. Every check raises ``AssertionError`` with what differed.
+
+A plugin's environment is found through ``Setup(task=..., registry=registry_of(my_env_plugin))``
+(or the ``registry`` argument of ``make_context``, ``environment_decl``, ``env_factory`` and
+``check_algorithm``); the built-ins and installed plugins are searched after it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import io
+import types
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -43,10 +50,15 @@ from qarl_bench.api import (
     Capabilities,
     CurriculumComponent,
     CurriculumContext,
-    EnvironmentDecl,
     MetricComponent,
     Params,
     TwoPlayerEnv,
+)
+from qarl_bench.envs.conformance import (  # noqa: F401 - check_environment is part of this kit
+    _environments,
+    check_environment,
+    env_factory,
+    environment_decl,
 )
 from qarl_bench.registry import HOOK_ORDER, Registry, default_registry
 
@@ -56,13 +68,18 @@ TINY_SAC = dict(hidden=(16,), batch_size=16, learning_starts=16, actor_starts=16
 
 @dataclass(frozen=True)
 class Setup:
-    """The tiny trial every check runs: a real task, a short horizon, a few iterations."""
+    """The tiny trial every check runs: a real task, a short horizon, a few iterations.
+
+    ``task``: a registered environment (a preset, a plugin's, or "dm_control:domain/task");
+    ``registry``: where a plugin's environment is found (e.g. ``registry_of(my_env_plugin)``); the
+    built-ins, then installed and local plugins, are searched after it."""
 
     task: str = "cartpole-swingup"
     horizon: int = 30
     iterations: int = 3
     episodes_per_phase: int = 1
     seeds: tuple[int, ...] = (0, 1)
+    registry: Registry | None = None
 
 
 # --------------------------------------------------------------------------------------------------
@@ -70,33 +87,15 @@ class Setup:
 # --------------------------------------------------------------------------------------------------
 
 
-def environment_decl(task: str = "cartpole-swingup", **overrides: Any) -> EnvironmentDecl:
-    """The resolved declaration of a preset (or "dm_control:domain/task"), overridden key by key."""
-    from qarl_bench.envs import all_components
-
-    table = all_components()
-    if ":" in task:
-        backend, name = task.split(":", 1)
-        defaults: dict[str, Any] = {"component": backend, "task": name}
-    else:
-        defaults = dict(table[task].defaults)
-    return EnvironmentDecl.model_validate({"id": task, **defaults, **overrides})
-
-
-def env_factory(task: str = "cartpole-swingup", horizon: int = 30,
-                **overrides: Any) -> Callable[[], TwoPlayerEnv]:
-    """A ``make_env`` as the host hands it: each call builds a fresh environment of the task."""
-    from qarl_bench.envs import load
-
-    return partial(load, task, horizon, **overrides)
-
-
 def make_context(setup: Setup = Setup(), *, seeds: Sequence[int] | None = None,
-                 curriculum: Callable[[], Any] | None = None, **overrides: Any) -> AgentContext:
+                 curriculum: Callable[[], Any] | None = None, registry: Registry | None = None,
+                 **overrides: Any) -> AgentContext:
     """An AgentContext for ``setup``'s task as the worker builds it (robustness and declaration
-    included); keyword arguments replace fields (e.g. ``device="cuda"``)."""
-    decl = environment_decl(setup.task)
-    make_env = env_factory(setup.task, setup.horizon)
+    included); ``registry``: where the task is found before ``setup.registry`` and the built-ins;
+    keyword arguments replace fields (e.g. ``device="cuda"``)."""
+    view = _environments(registry, setup.registry)
+    decl = environment_decl(setup.task, view)
+    make_env = env_factory(setup.task, setup.horizon, view)
     probe = make_env()
     spec = probe.spec
     probe.close()
@@ -109,7 +108,8 @@ def make_context(setup: Setup = Setup(), *, seeds: Sequence[int] | None = None,
 
 
 def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
-    """A registry holding only the components of ``plugins`` (modules or objects with hookimpls);
+    """A registry holding only the components of ``plugins`` (modules, objects with hookimpls, or
+    ``@hookimpl`` functions themselves);
     ``builtins=True`` adds the built-ins first (what ``resolve_file(..., registry=)`` needs to find
     environments). Installed and local plugins are never loaded, so a test sees only its own."""
     import importlib
@@ -125,6 +125,8 @@ def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
         for name in BUILTINS:
             pm.register(importlib.import_module(name), name=name)
     for plugin in plugins:
+        if inspect.isfunction(plugin):  # a hook function itself, e.g. registry_of(register_environments)
+            plugin = types.SimpleNamespace(**{plugin.__name__: plugin})
         pm.register(plugin)
     pm.check_pending()
     registry = Registry()
@@ -245,16 +247,17 @@ def check_algorithm(component: AlgorithmComponent, params: Params | None = None,
                     batch_rtol: float = 0.0) -> None:
     """Every conformance check of an algorithm (see the module's docstring).
 
-    ``params``: default ``tiny_params(component)``. ``registry``: where a default curriculum is found
-    (then the built-ins). ``batch_rtol``: a seed trained alone must give the numbers it gives in a
-    batch; the kit's kernels are exact whatever K is (0, the default); a plugin with batched kernels
-    of its own that round differently for another K may allow this relative tolerance. Every other
+    ``params``: default ``tiny_params(component)``. ``registry``: where a default curriculum and the
+    setup's task are found (then ``setup.registry``, the built-ins, installed plugins).
+    ``batch_rtol``: a seed trained alone must give the numbers it gives in a batch; the kit's kernels
+    are exact whatever K is (0, the default); a plugin with batched kernels of its own that round
+    differently for another K may allow this relative tolerance. Every other
     comparison is exact."""
     check_declared(component)
     caps = component.capabilities
     params = params if params is not None else tiny_params(component)
     seeds = list(setup.seeds) if caps.seed_batching else list(setup.seeds[:1])
-    base = make_context(setup, seeds=seeds)
+    base = make_context(setup, seeds=seeds, registry=registry)
     curriculum = curriculum_factory(component, setup, base.spec, registry)
     spec = base.spec
 
@@ -409,7 +412,7 @@ def qarl_setup() -> Setup:
 @pytest.fixture
 def qarl_make_env(qarl_setup: Setup) -> Callable[[], TwoPlayerEnv]:
     """``make_env`` for the setup's task: each call builds a fresh two-player environment."""
-    return env_factory(qarl_setup.task, qarl_setup.horizon)
+    return env_factory(qarl_setup.task, qarl_setup.horizon, qarl_setup.registry)
 
 
 @pytest.fixture
