@@ -309,3 +309,157 @@ def grid_summary(
         "cvar": cvar(flat, alpha),
         "area": grid_area(values_1, values_2, x),
     }
+
+
+# --------------------------------------------------------------------------------------------------
+# Small samples: what a handful of seeds can say exactly
+# --------------------------------------------------------------------------------------------------
+
+
+def range_coverage(n: int) -> float:
+    """Exact coverage of [min, max] of n independent draws as an interval for their distribution's
+    median: 1 - 2 * 0.5**n (any continuous distribution). 0 below 2 draws.
+
+    A percentile bootstrap of n seeds never reaches beyond the seeds' extremes, so for the median (the
+    IQM of 4 seeds is their median) no bootstrap interval of n seeds covers more than this.
+    """
+    return 0.0 if n < 2 else 1.0 - 2.0 * 0.5 ** n
+
+
+def bootstrap_min_seeds(confidence: float) -> int:
+    """The fewest seeds per environment whose [min, max] range covers the median with at least
+    ``confidence`` (``range_coverage``): below it a percentile-bootstrap interval cannot reach its
+    nominal coverage (95%: 6 seeds; 4 seeds give at most 87.5%)."""
+    n = 2
+    while range_coverage(n) < confidence:
+        n += 1
+    return n
+
+
+@dataclass(frozen=True)
+class RankTest:
+    """An exact two-sided rank test of X against Y with the Hodges-Lehmann shift.
+
+    probability: P(X > Y) + 0.5 P(X = Y) over seed pairs (averaged over environments); p: exact
+    two-sided p of the (stratified) Mann-Whitney statistic under exchangeability of the seeds within
+    each environment; min_p: the smallest p these seed counts can give. shift: the Hodges-Lehmann
+    estimate of X - Y (median of the pairwise differences; one environment only, else NaN) and
+    [shift_low, shift_high], its exact distribution-free interval with its coverage (the largest
+    coverage not above the asked one when one exists, else the widest interval, [min, max] of the
+    differences, with the coverage it has).
+    """
+
+    probability: float
+    p: float
+    min_p: float
+    n_x: int
+    n_y: int
+    n_tasks: int
+    shift: float = np.nan
+    shift_low: float = np.nan
+    shift_high: float = np.nan
+    shift_coverage: float = np.nan
+
+
+def _u_distribution(scores: np.ndarray, n_x: int) -> dict[float, int]:
+    """The permutation distribution of U (X's wins, ties counted half) over every split of
+    ``scores`` into n_x values for X and the rest for Y: {u: count}."""
+    from itertools import combinations
+
+    scores = np.asarray(scores, dtype=float)
+    everyone = range(len(scores))
+    out: dict[float, int] = {}
+    for chosen in combinations(everyone, n_x):
+        mask = np.zeros(len(scores), bool)
+        mask[list(chosen)] = True
+        x, y = scores[mask], scores[~mask]
+        u = float((x[:, None] > y[None, :]).sum() + 0.5 * (x[:, None] == y[None, :]).sum())
+        out[u] = out.get(u, 0) + 1
+    return out
+
+
+MAX_SPLITS = 200_000  # exact enumeration up to this many splits per environment
+
+
+def _tail_count(dist: dict[float, int], centre: float, observed: float) -> tuple[int, int]:
+    total = sum(dist.values())
+    far = abs(observed - centre) - 1e-9
+    return sum(c for s, c in dist.items() if abs(s - centre) >= far), total
+
+
+def rank_test(x: np.ndarray, y: np.ndarray, confidence: float = 0.95) -> RankTest:
+    """Exact stratified Mann-Whitney test of x against y, and the Hodges-Lehmann shift.
+
+    x: (n_x, n_tasks), y: (n_y, n_tasks), NaN missing. The statistic is the mean over environments of
+    each environment's P(X > Y); its null distribution is the exact convolution of the environments'
+    permutation distributions (seeds exchanged within an environment only). One environment without
+    ties: the p of ``scipy.stats.mannwhitneyu(x, y, method="exact")``.
+    """
+    pairs = _paired_tasks(x, y)
+    if not pairs:
+        return RankTest(np.nan, np.nan, np.nan, 0, 0, 0)
+    for a, b in pairs:
+        from math import comb
+
+        if comb(len(a) + len(b), len(a)) > MAX_SPLITS:
+            raise ValueError(f"{len(a)} against {len(b)} seeds is past exact enumeration: use the "
+                             "bootstrap path (enough seeds for it)")
+    dist: dict[float, int] = {0.0: 1}
+    min_dist: dict[float, int] = {0.0: 1}
+    observed = 0.0
+    for a, b in pairs:
+        m = len(a) * len(b)
+        task = {u / m: c for u, c in _u_distribution(np.concatenate([a, b]), len(a)).items()}
+        distinct = {u / m: c for u, c in _u_distribution(np.arange(len(a) + len(b)), len(a)).items()}
+        dist = _convolve(dist, task)
+        min_dist = _convolve(min_dist, distinct)
+        observed += float(_improvement(a, b))
+    k = len(pairs)
+    centre = 0.5 * k
+    hits, total = _tail_count(dist, centre, observed)
+    lowest = min(min_dist)
+    min_hits, min_total = _tail_count(min_dist, centre, lowest)
+    n_x, n_y = sum(len(a) for a, _ in pairs), sum(len(b) for _, b in pairs)
+    test = RankTest(observed / k, min(1.0, hits / total), min(1.0, min_hits / min_total), n_x, n_y, k)
+    if k != 1:
+        return test
+    a, b = pairs[0]
+    low, high, coverage = hodges_lehmann_interval(a, b, confidence)
+    return RankTest(test.probability, test.p, test.min_p, n_x, n_y, 1,
+                    hodges_lehmann(a, b), low, high, coverage)
+
+
+def _convolve(p: dict[float, int], q: dict[float, int]) -> dict[float, int]:
+    out: dict[float, int] = {}
+    for s, c in p.items():
+        for t, d in q.items():
+            key = round(s + t, 9)
+            out[key] = out.get(key, 0) + c * d
+    return out
+
+
+def hodges_lehmann(x: np.ndarray, y: np.ndarray) -> float:
+    """The Hodges-Lehmann shift of x over y: the median of every difference x_i - y_j."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    return float(np.median((x[:, None] - y[None, :]).ravel()))
+
+
+def hodges_lehmann_interval(x: np.ndarray, y: np.ndarray,
+                            confidence: float = 0.95) -> tuple[float, float, float]:
+    """The exact distribution-free interval for the shift of x over y (Lehmann; Hollander & Wolfe):
+    [D_(c), D_(mn+1-c)] of the sorted differences, where c is the largest count with
+    P(U <= c - 1) <= (1 - confidence) / 2 under the null (no ties). Returns (low, high, coverage):
+    coverage = 1 - 2 P(U <= c - 1) >= confidence; when even c = 1 falls short (too few seeds), the
+    widest interval [min, max] of the differences with the coverage it has."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    n_x, n_y = len(x), len(y)
+    d = np.sort((x[:, None] - y[None, :]).ravel())
+    dist = _u_distribution(np.arange(n_x + n_y, dtype=float), n_x)
+    total = sum(dist.values())
+    cdf = np.cumsum([dist.get(float(u), 0) for u in range(n_x * n_y + 1)]) / total  # P(U <= u)
+    alpha = (1 - confidence) / 2
+    c = 1
+    while c < len(d) // 2 and cdf[c] <= alpha + 1e-12:  # c + 1 still keeps P(U <= c) <= alpha
+        c += 1
+    coverage = 1 - 2 * cdf[c - 1]
+    return float(d[c - 1]), float(d[len(d) - c]), float(coverage)

@@ -144,3 +144,76 @@ def test_metrics_plugin_registers_the_builtins():
     metrics.register_metrics(registry=registry)
     assert registry.names("metric") == ["iqm", "mean", "median"]
     assert registry.get("metric", "iqm").fn(np.array([1.0, 2.0, 3.0, 40.0])) == pytest.approx(2.5)
+
+
+# --------------------------------------------------------------------------------------------------
+# Small samples: exact answers
+# --------------------------------------------------------------------------------------------------
+
+
+def test_range_coverage_and_the_bootstrap_threshold():
+    assert agg.range_coverage(4) == 0.875  # 1 - 2 / 16
+    assert agg.range_coverage(1) == 0.0
+    assert agg.bootstrap_min_seeds(0.95) == 6  # 5 seeds: 0.9375 < 0.95 <= 0.96875
+    assert agg.bootstrap_min_seeds(0.90) == 5
+    # the reason: a percentile bootstrap of 4 seeds' median is their range
+    x = np.array([[3.0], [1.0], [7.0], [4.0]])
+    iv = agg.interval(x, agg.median, reps=4000)
+    assert (iv.low, iv.high) == (1.0, 7.0)
+
+
+@pytest.mark.parametrize("n_x,n_y,shift", [(4, 4, 0.7), (3, 5, 0.0), (5, 5, 1.5), (6, 4, -0.4)])
+def test_rank_test_p_is_scipys_exact_mann_whitney(n_x, n_y, shift):
+    from scipy.stats import mannwhitneyu
+
+    rng = np.random.default_rng(n_x * 10 + n_y)
+    x, y = rng.normal(shift, 1, n_x), rng.normal(0, 1, n_y)
+    test = agg.rank_test(x[:, None], y[:, None])
+    assert test.p == pytest.approx(mannwhitneyu(x, y, method="exact").pvalue, rel=1e-12)
+    assert test.probability == pytest.approx(mannwhitneyu(x, y).statistic / (n_x * n_y))
+    assert test.shift == pytest.approx(np.median(np.subtract.outer(x, y)))
+
+
+def test_four_against_four_separated_seeds():
+    x, y = np.array([[1.0], [2.0], [3.0], [4.0]]), np.array([[5.0], [6.0], [7.0], [8.0]])
+    test = agg.rank_test(x, y)
+    assert test.probability == 0.0
+    assert test.p == test.min_p == pytest.approx(2 / 70)  # the smallest p 4 against 4 can give
+    # HL interval: P(U <= 0) = 1/70 <= 0.025 < P(U <= 1) = 2/70: c = 1, the whole range
+    assert (test.shift, test.shift_low, test.shift_high) == (-4.0, -7.0, -1.0)
+    assert test.shift_coverage == pytest.approx(1 - 2 / 70)
+
+
+def test_hodges_lehmann_interval_five_against_five():
+    # P(U <= 2) = 4/252 <= 0.025 < P(U <= 3) = 7/252: c = 3, [D_(3), D_(23)], coverage 1 - 8/252
+    x, y = np.arange(5.0) * 1.1, np.arange(5.0) * 0.7 + 0.3
+    d = np.sort(np.subtract.outer(x, y).ravel())
+    low, high, coverage = agg.hodges_lehmann_interval(x, y)
+    assert (low, high) == (d[2], d[22])
+    assert coverage == pytest.approx(1 - 8 / 252)
+
+
+def test_too_few_seeds_for_the_asked_coverage_say_what_they_have():
+    low, high, coverage = agg.hodges_lehmann_interval([1.0, 2.0, 3.0], [0.0, 0.5, 4.0])
+    assert (low, high) == (-3.0, 3.0)  # 3 against 3: [min, max] of the differences
+    assert coverage == pytest.approx(1 - 2 / 20)  # 90%, below the asked 95%
+
+
+def test_stratified_rank_test_is_the_exact_permutation_test():
+    from itertools import combinations, product
+
+    x = np.array([[1.0, 10.0], [2.5, 12.0], [4.0, 9.0]])
+    y = np.array([[0.5, 11.0], [3.0, 8.0], [2.0, 7.5]])
+    test = agg.rank_test(x, y)
+    stat = lambda a, b: float(agg._improvement(a, b))  # noqa: E731
+    observed = sum(stat(x[:, t], y[:, t]) for t in range(2)) / 2
+    splits = []
+    for t in range(2):
+        pool = np.concatenate([x[:, t], y[:, t]])
+        splits.append([stat(pool[list(c)], np.delete(pool, list(c))) for c in combinations(range(6), 3)])
+    null = [(a + b) / 2 for a, b in product(*splits)]
+    expected = np.mean([abs(s - 0.5) >= abs(observed - 0.5) - 1e-9 for s in null])
+    assert test.probability == pytest.approx(observed)
+    assert test.p == pytest.approx(expected)
+    assert np.isnan(test.shift)  # a shift is per environment
+    assert test.n_tasks == 2
