@@ -463,3 +463,14 @@ def hodges_lehmann_interval(x: np.ndarray, y: np.ndarray,
         c += 1
     coverage = 1 - 2 * cdf[c - 1]
     return float(d[c - 1]), float(d[len(d) - c]), float(coverage)
+
+
+def spread(scores: np.ndarray, fn: Metric) -> Interval:
+    """fn of the pooled present scores with their lowest and highest value (a range, labelled as
+    such: not a confidence interval). scores: (n_seeds, n_tasks)."""
+    cols = columns(scores)
+    if not cols:
+        return Interval(np.nan, np.nan, np.nan, 0, 0)
+    pooled = np.concatenate(cols)
+    return Interval(float(fn(pooled)), float(pooled.min()), float(pooled.max()), len(pooled),
+                    len(cols))

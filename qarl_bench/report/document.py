@@ -23,7 +23,7 @@ from qarl_bench.report.measures import (
 )
 
 DASH = "–"
-TOO_FEW = "too few seeds for an interval"
+BOOTSTRAP, RANGE = "bootstrap", "range"  # how a cell's bracket was made
 WEAK = "†"  # beside a best-response return that exceeds the nominal one
 
 
@@ -35,28 +35,51 @@ def decimals(*values: float) -> int:
 
 def fmt(iv: aggregate.Interval, digits: int | None = None, n: int | None = None,
         too_few: bool = False) -> str:
-    """'123.4 [110.1, 134.5]', with '(n=3)' when it rests on fewer seeds than its row says;
-    ``too_few``: the estimate alone, '123.4 (too few seeds for an interval)'.
+    """'123.4 [110.1, 134.5]' (a confidence interval), with '(n=3)' when it rests on fewer seeds
+    than its row says; ``too_few``: ``iv`` is a range (``aggregate.spread``), '123.4 (110.1 to
+    134.5)', or the value alone when it rests on one seed.
 
     ``digits`` None: about four significant digits (returns range from 1e-3 to 1e3 across tasks).
     """
     if iv.n == 0 or not np.isfinite(iv.estimate):
         return DASH
-    if too_few:
-        digits = decimals(iv.estimate) if digits is None else digits
-        seeds = "" if n is None or iv.n == n else f"n={iv.n}, "
-        return f"{iv.estimate:.{digits}f} ({seeds}{TOO_FEW})"
     if digits is None:
         digits = decimals(iv.estimate, iv.low, iv.high)
+    seeds = "" if n is None or iv.n == n else f"n={iv.n}"
+    if too_few:
+        spread = "" if iv.n == 1 else f"{iv.low:.{digits}f} to {iv.high:.{digits}f}"
+        inside = ", ".join(x for x in (spread, seeds) if x)
+        return f"{iv.estimate:.{digits}f}" + (f" ({inside})" if inside else "")
     text = f"{iv.estimate:.{digits}f} [{iv.low:.{digits}f}, {iv.high:.{digits}f}]"
-    return text if n is None or iv.n == n else f"{text} (n={iv.n})"
+    return f"{text} ({seeds})" if seeds else text
+
+
+def min_seeds(ctx: ReportContext) -> int:
+    """Seeds per environment from which a cell gets a bootstrap interval: ``interval_min_seeds``,
+    and never fewer than the count whose [min, max] can reach the asked coverage of the median
+    (``aggregate.bootstrap_min_seeds``: 6 at 95%), since a percentile bootstrap spans no more."""
+    c = ctx.config
+    return max(c.interval_min_seeds, aggregate.bootstrap_min_seeds(c.confidence))
 
 
 def too_few(ctx: ReportContext, iv: aggregate.Interval, sides: int = 1) -> bool:
-    """Whether an interval rests on fewer seeds per environment (and side) than the report's
-    ``interval_min_seeds``: its bootstrap would only span the seeds' extremes."""
+    """Whether an interval rests on fewer seeds per environment (and side) than ``min_seeds``."""
     per_task = iv.n / max(1, iv.n_tasks) / sides
-    return iv.n > 0 and per_task < ctx.config.interval_min_seeds
+    return iv.n > 0 and per_task < min_seeds(ctx)
+
+
+def cell(ctx: ReportContext, scores: np.ndarray, fn: aggregate.Metric, key: tuple[str, ...],
+         methods: set[str], digits: int | None = None, n: int | None = None) -> tuple[str, int, int]:
+    """One estimate with its bracket: a bootstrap interval when every environment has enough seeds,
+    else the seeds' range; records which in ``methods``. Returns (text, scores, environments)."""
+    iv = ctx.interval(scores, fn, *key)
+    if iv.n == 0:
+        return DASH, 0, 0
+    if too_few(ctx, iv):
+        methods.add(RANGE)
+        return fmt(aggregate.spread(scores, fn), digits, n, too_few=True), iv.n, iv.n_tasks
+    methods.add(BOOTSTRAP)
+    return fmt(iv, digits, n), iv.n, iv.n_tasks
 
 
 def weak_best_responses(ctx: ReportContext, env: str, algorithm: str) -> int:
@@ -83,7 +106,7 @@ def _number(x: float | None, digits: int = 0) -> str:
 
 
 def _cells(ctx: ReportContext, env: str, algorithm: str, measures: list[Measure], scope: str,
-           metric: str | None = None) -> tuple[list[str], bool]:
+           methods: set[str], metric: str | None = None) -> tuple[list[str], bool]:
     """Formatted cells of one row, and whether any has a value.
 
     An interval's draws depend on (metric, scope, environment, algorithm, measure) only, so the same
@@ -94,13 +117,13 @@ def _cells(ctx: ReportContext, env: str, algorithm: str, measures: list[Measure]
     cells, any_value = [], False
     for m in measures:
         scores = ctx.data.matrix(algorithm, [env], m.score)
-        iv = ctx.interval(scores, ctx.metrics[metric].fn, metric, scope, env, algorithm, m.key)
-        any_value |= iv.n > 0
-        cell = fmt(iv, n=n, too_few=too_few(ctx, iv))
+        text, count, _ = cell(ctx, scores, ctx.metrics[metric].fn,
+                              (metric, scope, env, algorithm, m.key), methods, n=n)
+        any_value |= count > 0
         weak = weak_best_responses(ctx, env, algorithm) if m.key == "best_response" else 0
-        if weak and cell != DASH:
-            cell += f" {WEAK} {weak} of {iv.n} above nominal"
-        cells.append(cell)
+        if weak and text != DASH:
+            text += f" {WEAK} {weak} of {count} above nominal"
+        cells.append(text)
     return cells, any_value
 
 
@@ -121,12 +144,31 @@ def _table(key, title, caption, columns, rows, first, reasons=None, who=0) -> Ta
     return Table(key, title, caption, columns, rows, first)
 
 
-def _ci_words(ctx: ReportContext) -> str:
+def _small_n(ctx: ReportContext) -> int:
+    """The seed count the caption's coverage example uses: the most seeds a cell below the
+    threshold has (the threshold less one when no cell is below it)."""
+    below = [n for n in seeds_per_cell(ctx) if n < min_seeds(ctx)]
+    return max(below, default=min_seeds(ctx) - 1)
+
+
+def _ci_words(ctx: ReportContext, methods: set[str] | None = None) -> str:
+    """What a cell's bracket is, for the methods that a table used (None: both)."""
     c = ctx.config
-    return (f"{c.confidence:.0%} stratified-bootstrap confidence intervals ({c.bootstrap} "
-            f"resamples of the seeds, seed {c.bootstrap_seed}) where a cell has at least "
-            f"{c.interval_min_seeds} seeds per environment; below that the estimate alone, marked "
-            f"'{TOO_FEW}'")
+    methods = {BOOTSTRAP, RANGE} if methods is None else methods
+    parts = []
+    if BOOTSTRAP in methods:
+        parts.append(f"[a, b] is a {c.confidence:.0%} stratified-bootstrap confidence interval "
+                     f"({c.bootstrap} resamples of the seeds within each environment, seed "
+                     f"{c.bootstrap_seed}; from {min_seeds(ctx)} seeds per environment on)")
+    if RANGE in methods:
+        k = _small_n(ctx)
+        parts.append(
+            f"(a to b) is the range of the seeds' values, lowest to highest, not a confidence "
+            f"interval: below {min_seeds(ctx)} seeds per environment a {c.confidence:.0%} "
+            "percentile bootstrap cannot reach its coverage (it never reaches past the seeds' "
+            f"extremes, and [min, max] of n seeds covers the median with probability 1 - 2^(1-n): "
+            f"{aggregate.range_coverage(k):.1%} at {k} seeds); one seed: its value alone")
+    return "; ".join(parts) if parts else "no value"
 
 
 def iqm_is_mean(ctx: ReportContext) -> bool:
@@ -165,8 +207,8 @@ def overview(ctx: ReportContext) -> Section:
     text = (
         f"Statistic over seeds: {c.metric}, the {ctx.metrics[c.metric].description}."
         + _iqm_words(ctx),
-        f"Intervals: {_ci_words(ctx)}. Every row states n, its number of finished seeds; a cell "
-        "resting on fewer says so.",
+        f"Brackets: {_ci_words(ctx)}. Each caption says which of the two its table holds. Every "
+        "row states n, its number of finished seeds; a cell resting on fewer says so.",
         f"{DASH} in a table: no value, the caption says why.",
         "Only finished trials count: failed, pending or interrupted trials are missing (listed "
         "below), never scored as zero.",
@@ -180,35 +222,39 @@ def results(ctx: ReportContext) -> Section:
     data, c = ctx.data, ctx.config
     measures = main_measures(data, c.cvar)
     columns = ["environment", "algorithm", "n", *(m.label for m in measures)]
-    rows = []
+    rows, methods = [], set()
     for env in data.environments():
         for alg in data.algorithms():
             n = len(data.done(env, alg))
             if not n:
                 continue
-            cells, _ = _cells(ctx, env, alg, measures, "main")
+            cells, _ = _cells(ctx, env, alg, measures, "main", methods)
             rows.append([env, alg, str(n), *cells])
     weak = any(WEAK in cell for r in rows for cell in r)
+    columns, rows, same = _drop_cvar_equal_to_worst(columns, rows, "sweep worst",
+                                                    f"sweep CVaR({c.cvar:g})")
     main = _table(
         "results", "Returns per environment and algorithm",
-        f"{c.metric} of the undiscounted evaluation return over seeds, {_ci_words(ctx)}. Sweep "
-        "columns summarise each seed's mean return over every swept point (all parameters, no "
-        "adversary): their mean, worst point and CVaR." + (_weak_words() if weak else ""),
+        f"{c.metric} of the undiscounted evaluation return over seeds; {_ci_words(ctx, methods)}. "
+        "Sweep columns summarise each seed's mean return over every swept point (all parameters, "
+        "no adversary): their mean, worst point and CVaR." + same
+        + (_weak_words() if weak else ""),
         columns, rows, 3, {m.label: m.absent for m in measures}, who=1)
     metric_names = sorted(n for n, m in ctx.metrics.items() if m.over == "seeds")
     nominal = [m for m in measures if m.key == "nominal"]
-    stat_rows = []
+    stat_rows, stat_methods = [], set()
     for env in data.environments():
         for alg in data.algorithms():
             n = len(data.done(env, alg))
             if not n:
                 continue
-            cells = [_cells(ctx, env, alg, nominal, "main", name)[0][0]
+            cells = [_cells(ctx, env, alg, nominal, "main", stat_methods, name)[0][0]
                      for name in metric_names]
             stat_rows.append([env, alg, str(n), *cells])
     stats = _table("statistics", "Nominal return: every statistic",
-                   f"Nominal return over seeds by each registered statistic, {_ci_words(ctx)}."
-                   + _iqm_words(ctx), ["environment", "algorithm", "n", *metric_names], stat_rows, 3)
+                   f"Nominal return over seeds by each registered statistic; "
+                   f"{_ci_words(ctx, stat_methods)}." + _iqm_words(ctx),
+                   ["environment", "algorithm", "n", *metric_names], stat_rows, 3)
     episodes = episode_statistics(ctx)
     return Section("Results", (), tuple(t for t in (main, stats, episodes) if t is not None))
 
@@ -244,37 +290,57 @@ def episode_statistics(ctx: ReportContext) -> Table | None:
                   ["environment", "algorithm", "n", "episodes", *names], rows, 4)
 
 
+def _drop_cvar_equal_to_worst(columns: list[str], rows: list[list[str]], worst: str,
+                              cvar: str) -> tuple[list[str], list[list[str]], str]:
+    """Leave out the CVaR column when it repeats the worst column in every row (CVaR(alpha) of
+    n points is the worst point whenever alpha * n <= 1), and the words that say so."""
+    if worst not in columns or cvar not in columns or not rows:
+        return columns, rows, ""
+    w, k = columns.index(worst), columns.index(cvar)
+    if any(r[w] != r[k] for r in rows):
+        return columns, rows, ""
+    keep = [i for i in range(len(columns)) if i != k]
+    return ([columns[i] for i in keep], [[r[i] for i in keep] for r in rows],
+            f" {cvar} is left out: it equals {worst} in every row (the CVaR at level alpha of n "
+            "points is the worst point whenever alpha * n <= 1).")
+
+
 def robustness(ctx: ReportContext) -> Section:
     data, c = ctx.data, ctx.config
-    sweep_rows, grid_rows = [], []
+    sweep_rows, grid_rows, sweep_methods, grid_methods = [], [], set(), set()
     for env in data.environments():
         for parameter in data.parameters(env, "sweep"):
             measures = sweep_measures(data, parameter, c.cvar)
             for alg in data.algorithms():
                 n = len(data.done(env, alg))
-                cells, any_value = _cells(ctx, env, alg, measures, f"sweep:{parameter}")
+                cells, any_value = _cells(ctx, env, alg, measures, f"sweep:{parameter}",
+                                          sweep_methods)
                 if n and any_value:
                     sweep_rows.append([env, parameter, alg, str(n), *cells])
         for pair in data.parameters(env, "grid"):
             measures = grid_measures(data, c.cvar)
             for alg in data.algorithms():
                 n = len(data.done(env, alg))
-                cells, any_value = _cells(ctx, env, alg, measures, "grid")
+                cells, any_value = _cells(ctx, env, alg, measures, "grid", grid_methods)
                 if n and any_value:
                     grid_rows.append([env, f"{pair[0]} x {pair[1]}", alg, str(n), *cells])
     labels = [m.label for m in sweep_measures(data, "", c.cvar)]
+    cvar = f"CVaR({c.cvar:g})"
+    sweep_columns, sweep_rows, sweep_same = _drop_cvar_equal_to_worst(
+        ["environment", "parameter", "algorithm", "n", *labels], sweep_rows, "worst", cvar)
     sweep = _table(
         "sweeps", "Robustness sweeps",
         f"Each parameter swept alone, no adversary: per seed the mean, worst point, CVaR and the "
         f"area under the sweep divided by the parameter range (trapezoid rule); {c.metric} over "
-        f"seeds with {_ci_words(ctx)}.", ["environment", "parameter", "algorithm", "n", *labels],
-        sweep_rows, 4, {}, who=2)
+        f"seeds; {_ci_words(ctx, sweep_methods)}." + sweep_same, sweep_columns, sweep_rows, 4, {},
+        who=2)
+    grid_columns, grid_rows, grid_same = _drop_cvar_equal_to_worst(
+        ["environment", "grid", "algorithm", "n", *labels], grid_rows, "worst", cvar)
     grid = _table(
         "grid", "Robustness grid",
         f"The 2-D grid of two parameters, no adversary: per seed the mean, worst cell, CVaR over "
-        f"cells and the volume divided by the area of the ranges; {c.metric} over seeds with "
-        f"{_ci_words(ctx)}.", ["environment", "grid", "algorithm", "n", *labels], grid_rows, 4, {},
-        who=2)
+        f"cells and the volume divided by the area of the ranges; {c.metric} over seeds; "
+        f"{_ci_words(ctx, grid_methods)}." + grid_same, grid_columns, grid_rows, 4, {}, who=2)
     tables = tuple(t for t in (sweep, grid) if t is not None)
     return Section("Robustness", (), tables, ("sweeps", "grids"))
 
@@ -282,6 +348,70 @@ def robustness(ctx: ReportContext) -> Section:
 def _has_reference(ctx: ReportContext) -> bool:
     ref = ctx.config.reference
     return any(ctx.data.done(env, ref) for env in ctx.data.environments())
+
+
+def _scopes(envs: list[str]) -> list[str]:
+    """'all' pools the environments: only worth a row when there are several."""
+    return ["all", *envs] if len(envs) > 1 else list(envs)
+
+
+def small_comparison(ctx: ReportContext, measures: list[Measure]) -> bool:
+    """Whether some compared environment has fewer seeds on a side than ``min_seeds``: then the
+    comparison is an exact rank test instead of a bootstrap of the probability of improvement."""
+    data, ref = ctx.data, ctx.config.reference
+    counts = [len(data.done(env, alg)) for env in data.environments()
+              for alg in data.algorithms() if data.done(env, alg) and data.done(env, ref)]
+    return bool(counts) and min(counts) < min_seeds(ctx)
+
+
+def _p(p: float) -> str:
+    return DASH if not np.isfinite(p) else f"{p:.3f}" if p >= 0.001 else f"{p:.1e}"
+
+
+def rank_rows(ctx: ReportContext, measures: list[Measure], algorithms: list[str],
+              against: str) -> list[list[str]]:
+    """One row per (algorithm, environment or 'all', measure) with a value on both sides: seeds,
+    P(X > Y), the exact two-sided p with the smallest p these seeds can give, and the
+    Hodges-Lehmann shift with its exact interval and that interval's coverage."""
+    data, c = ctx.data, ctx.config
+    envs = data.environments()
+    rows = []
+    for alg in algorithms:
+        for scope in _scopes(envs):
+            tasks = envs if scope == "all" else [scope]
+            for m in measures:
+                x, y = data.matrix(alg, tasks, m.score), data.matrix(against, tasks, m.score)
+                test = aggregate.rank_test(x, y, c.confidence)
+                if not test.n_tasks:
+                    continue
+                if np.isfinite(test.shift):
+                    digits = decimals(test.shift, test.shift_low, test.shift_high)
+                    shift = (f"{test.shift:.{digits}f} [{test.shift_low:.{digits}f}, "
+                             f"{test.shift_high:.{digits}f}] ({test.shift_coverage:.1%})")
+                else:
+                    shift = DASH
+                rows.append([alg, scope, m.label, f"{test.n_x} vs {test.n_y}",
+                             f"{test.probability:.2f}", _p(test.p), _p(test.min_p), shift])
+    return rows
+
+
+SHIFT = "shift [exact interval] (coverage)"
+
+
+def rank_words(ctx: ReportContext, against: str) -> str:
+    c = ctx.config
+    return (
+        f"Fewer than {min_seeds(ctx)} seeds per environment on a side: too few for a "
+        f"{c.confidence:.0%} bootstrap, so each comparison is an exact rank test. P(X > Y): the "
+        f"share of (seed of the algorithm, seed of {against}) pairs where the algorithm's score "
+        "is higher, ties half (0.5: no difference), averaged over environments in 'all'. p: the "
+        "exact two-sided p of the Mann-Whitney U test (in 'all': of the stratified permutation "
+        "test that exchanges seeds within each environment); min p: the smallest p these seed "
+        "counts can give (0.029 for 4 against 4), so a p above 0.05 with min p above 0.05 means "
+        "the seeds cannot tell at all. shift: the Hodges-Lehmann estimate of the algorithm's score "
+        f"minus {against}'s (the median of the pairwise differences) with its exact "
+        "distribution-free interval and that interval's coverage (the widest interval, [min, max] "
+        f"of the differences, when too few seeds reach {c.confidence:.0%}); per environment only.")
 
 
 def comparison(ctx: ReportContext) -> Section:
@@ -294,47 +424,53 @@ def comparison(ctx: ReportContext) -> Section:
     measures = comparison_measures(data, c.cvar)
     envs = data.environments()
     others = [a for a in data.algorithms() if a != ref]
-    rows = []
-    for alg in others:
-        for scope in ["all", *envs]:
-            tasks = envs if scope == "all" else [scope]
-            cells = []
-            for m in measures:
-                iv = ctx.improvement(data.matrix(alg, tasks, m.score),
-                                     data.matrix(ref, tasks, m.score), alg, scope, m.key)
-                cells.append(DASH if iv.n == 0 else
-                             f"{fmt(iv, 2, too_few=too_few(ctx, iv, 2))} ({iv.n_tasks} env)")
-            if any(x != DASH for x in cells):
-                rows.append([alg, scope, *cells])
-    poi = _table(
-        "improvement", f"Probability of improvement over {ref}",
-        f"P(X > Y) + 0.5 P(X = Y) for a seed X of the algorithm and a seed Y of {ref}, per "
-        f"environment, averaged over environments ('all'); {_ci_words(ctx)} (both sides "
-        "resampled). 0.5 means no difference.",
-        ["algorithm", "environment", *(m.label for m in measures)], rows, 2,
-        {m.label: f"{m.absent} for it or for {ref}" for m in measures}, who=0)
+    if small_comparison(ctx, measures):
+        poi = _table(
+            "improvement", f"Exact rank tests against {ref}", rank_words(ctx, ref),
+            ["algorithm", "environment", "measure", "seeds", f"P(X > {ref})", "p", "min p",
+             SHIFT], rank_rows(ctx, measures, others, ref), 3,
+            {SHIFT: "a shift is per environment; 'all' pools them"}, who=1)
+    else:
+        rows = []
+        for alg in others:
+            for scope in _scopes(envs):
+                tasks = envs if scope == "all" else [scope]
+                cells = []
+                for m in measures:
+                    iv = ctx.improvement(data.matrix(alg, tasks, m.score),
+                                         data.matrix(ref, tasks, m.score), alg, scope, m.key)
+                    cells.append(DASH if iv.n == 0 else f"{fmt(iv, 2)} ({iv.n_tasks} env)")
+                if any(x != DASH for x in cells):
+                    rows.append([alg, scope, *cells])
+        poi = _table(
+            "improvement", f"Probability of improvement over {ref}",
+            f"P(X > Y) + 0.5 P(X = Y) for a seed X of the algorithm and a seed Y of {ref}, per "
+            f"environment, averaged over environments ('all'); {_ci_words(ctx, {BOOTSTRAP})} "
+            "(both sides resampled). 0.5 means no difference.",
+            ["algorithm", "environment", *(m.label for m in measures)], rows, 2,
+            {m.label: f"{m.absent} for it or for {ref}" for m in measures}, who=0)
     # Normalised: every measure divided by the reference's mean nominal return per environment, or
     # (normalise: same-measure) by the reference's mean of that measure.
     nominal = data.matrix(ref, envs, measures[0].score)
     same = c.normalise == "same-measure"
     references = {m.key: data.matrix(ref, envs, m.score) if same else nominal for m in measures}
-    norm_rows = []
+    norm_rows, methods = [], set()
     for alg in data.algorithms():
         cells = []
         for m in measures:
             scores = aggregate.normalise({alg: data.matrix(alg, envs, m.score)},
                                          references[m.key])[alg]
-            iv = ctx.interval(scores, ctx.metric, "normalised", alg, m.key)
-            cells.append(DASH if iv.n == 0 else
-                         f"{fmt(iv, 2, too_few=too_few(ctx, iv))} ({iv.n_tasks} env, n={iv.n})")
+            text, count, n_tasks = cell(ctx, scores, ctx.metric, ("normalised", alg, m.key),
+                                        methods, digits=2)
+            cells.append(DASH if count == 0 else f"{text} ({n_tasks} env, n={count})")
         norm_rows.append([alg, *cells])
     divisor = (f"{ref}'s mean of the same measure in its environment (normalise: same-measure)"
                if same else f"{ref}'s mean nominal return in its environment")
     norm = _table(
         "normalised", f"Scores normalised to {ref}",
         f"Each score divided by {divisor}, then {c.metric} "
-        f"over all (seed, environment) scores pooled, {_ci_words(ctx)} within each environment. "
-        "n counts the scores.", ["algorithm", *(m.label for m in measures)], norm_rows, 1,
+        f"over all (seed, environment) scores pooled; {_ci_words(ctx, methods)}. n counts the "
+        "scores.", ["algorithm", *(m.label for m in measures)], norm_rows, 1,
         {m.label: m.absent for m in measures}, who=0)
     tables = tuple(t for t in (poi, norm) if t is not None)
     return Section(f"Comparison with {ref}", (), tables, ("aggregate",))

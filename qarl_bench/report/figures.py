@@ -1,8 +1,9 @@
 """The report's figures (matplotlib's Agg canvas, no pyplot state), rendered to PNG bytes once.
 
 Bytes are reproducible: fixed style and dpi, no software or time stamp in the PNG, everything sorted.
-Bands are bootstrap CIs of the mean over seeds when every line has at least ``band_min_seeds`` seeds,
-otherwise the min-max over seeds; each caption says which.
+Bands are bootstrap CIs of the mean over seeds when every line has at least ``band_min_seeds`` seeds
+and at least the count whose range can reach the asked coverage (6 at 95%), otherwise the range over
+seeds, labelled as such; each caption says which.
 """
 
 from __future__ import annotations
@@ -105,11 +106,19 @@ def band(ctx: ReportContext, values: np.ndarray, bootstrap: bool, *key: str):
     return centre, low, high
 
 
+def band_min(ctx: ReportContext) -> int:
+    """Seeds per line from which a band is a bootstrap CI: ``band_min_seeds``, and never fewer than
+    the count whose range can reach the asked coverage (``aggregate.bootstrap_min_seeds``)."""
+    c = ctx.config
+    return max(c.band_min_seeds, aggregate.bootstrap_min_seeds(c.confidence))
+
+
 def _band_words(ctx: ReportContext, bootstrap: bool) -> str:
     if bootstrap:
         return f"band: {ctx.config.confidence:.0%} bootstrap CI of the mean over seeds"
-    return (f"band: min-max over seeds (fewer than {ctx.config.band_min_seeds} seeds in some "
-            "line, too few for a bootstrap)")
+    return (f"band: the range of the seeds, lowest to highest (not a confidence interval: fewer "
+            f"than {band_min(ctx)} seeds in some line, too few for a {ctx.config.confidence:.0%} "
+            "bootstrap)")
 
 
 def _seeds_words(counts: dict[str, int]) -> str:
@@ -154,7 +163,7 @@ def _lines_figure(ctx, env, panels, key, x_axes, share_y, title, caption_head, d
         return None
     counts = {alg: len(ctx.data.done(env, alg)) for alg in ctx.data.algorithms()
               if any(k[1] == alg for k in cells)}
-    bootstrap = min(counts.values()) >= ctx.config.band_min_seeds
+    bootstrap = min(counts.values()) >= band_min(ctx)
     fig = MplFigure(figsize=(3.7 * len(shown) + 0.3, 2.6 * len(x_axes) + 0.9), layout="constrained")
     grid = fig.subplots(len(x_axes), len(shown), squeeze=False, sharey=bool(share_y))
     for row, axis in enumerate(x_axes):
@@ -296,7 +305,7 @@ def sweeps(ctx: ReportContext) -> list[Figure]:
             if not lines:
                 continue
             counts = {alg: len(m) for alg, (_, m) in lines.items()}
-            bootstrap = min(counts.values()) >= ctx.config.band_min_seeds
+            bootstrap = min(counts.values()) >= band_min(ctx)
             fig = MplFigure(figsize=(4.8, 3.9), layout="constrained")
             ax = fig.subplots()
             for alg, (values, matrix) in lines.items():
@@ -393,12 +402,16 @@ def aggregate_plot(ctx: ReportContext) -> list[Figure]:
     measures = comparison_measures(data, c.cvar)
     reference = data.matrix(c.reference, envs, measures[0].score)
     algorithms = data.algorithms()
+    # one kind of bar in the whole figure: ranges when any environment has too few seeds for a CI
+    ranges = min((len(data.done(env, alg)) for env in envs for alg in algorithms
+                  if data.done(env, alg)), default=0) < band_min(ctx)
     panels = []
     for m in measures:
         ivs = {}
         for alg in algorithms:
             scores = aggregate.normalise({alg: data.matrix(alg, envs, m.score)}, reference)[alg]
-            iv = ctx.interval(scores, ctx.metric, "normalised", alg, m.key)
+            iv = (aggregate.spread(scores, ctx.metric) if ranges else
+                  ctx.interval(scores, ctx.metric, "normalised", alg, m.key))
             if iv.n:
                 ivs[alg] = iv
         if ivs:
@@ -417,7 +430,9 @@ def aggregate_plot(ctx: ReportContext) -> list[Figure]:
         for y, alg in enumerate(algorithms):
             if alg in ivs:
                 iv = ivs[alg]
-                ax.hlines(y, iv.low, iv.high, color=colours[alg], linewidth=6, alpha=0.6)
+                # a zero-width bar (every seed equal) still shows as a dot
+                ax.plot([iv.low, iv.high], [y, y], color=colours[alg], linewidth=6, alpha=0.6,
+                        solid_capstyle="round")
                 ax.vlines(iv.estimate, y - 0.3, y + 0.3, color="black", linewidth=1.2)
         ax.set_yticks(range(len(algorithms)), algorithms)
         ax.set_ylim(-0.7, len(algorithms) - 0.3)
@@ -427,8 +442,11 @@ def aggregate_plot(ctx: ReportContext) -> list[Figure]:
         ax.axvline(1.0, color="grey", linewidth=0.8, linestyle="--")
     caption = (f"{c.metric} of scores normalised to {c.reference}'s mean nominal return per "
                f"environment, pooled over {len(envs)} environment(s) and their seeds; bars: "
-               f"{c.confidence:.0%} stratified-bootstrap CIs; the dashed line is {c.reference}'s "
-               "nominal level.")
+               + (f"the range of the scores, lowest to highest (not a confidence interval: fewer "
+                  f"than {band_min(ctx)} seeds per environment, too few for a "
+                  f"{c.confidence:.0%} bootstrap)" if ranges else
+                  f"{c.confidence:.0%} stratified-bootstrap CIs")
+               + f"; the dashed line is {c.reference}'s nominal level.")
     return [_figure("aggregate.png", "Aggregate", caption, fig, c.dpi)]
 
 

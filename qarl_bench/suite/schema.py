@@ -253,12 +253,15 @@ class ReportConfig(Params):
     band_min_seeds: PositiveInt = Field(
         5,
         description="learning-curve and sweep bands are bootstrap CIs of the mean from this many "
-        "seeds on, the min-max over seeds below it",
+        "seeds on (and never below the count whose range can reach the confidence: 6 at 95%), the "
+        "range over seeds below it",
     )
     interval_min_seeds: PositiveInt = added_option(
         5, "table cells show a bootstrap confidence interval from this many seeds per environment "
-        "on; below it the estimate alone, marked 'too few seeds for an interval' (a bootstrap of 3 "
-        "seeds only spans their minimum and maximum)"
+        "on, and never below the count whose [min, max] can reach the confidence (6 at 95%: a "
+        "percentile bootstrap spans no more than the seeds' range, which covers the median with "
+        "1 - 2^(1-n), 87.5% at 4 seeds); below it the estimate with the seeds' range, labelled as "
+        "such, and comparisons by an exact rank test with the Hodges-Lehmann shift"
     )
     dpi: PositiveInt = Field(100, le=1200, description="resolution of the figures")
     videos: bool = added_option(

@@ -123,3 +123,15 @@ def test_grid_panels_wrap_to_stay_legible(figures, tmp_path, registry, make_stor
     rows = {round(ax.get_position().y0, 3) for ax in _plot_axes(six)}
     assert len(_plot_axes(six)) == 6 and len(rows) == 2
     assert _png_size(six.png)[0] <= 1000
+
+
+def test_three_seeds_draw_ranges_labelled_as_such_not_bootstrap_bars(figures):
+    (fig,) = figures["aggregate"]
+    assert "bars: the range of the scores, lowest to highest (not a confidence interval" in fig.caption
+    assert "bootstrap CIs" not in fig.caption
+    # one bar per algorithm and measure, SAC's included, even where every seed scores the same
+    nominal = fig.mpl.axes[0]
+    assert len([line for line in nominal.get_lines() if line.get_linewidth() == 6]) == 3
+    for group in ("curves", "sweeps"):
+        for f in figures[group]:
+            assert "band: the range of the seeds" in f.caption and "bootstrap CI" not in f.caption

@@ -13,7 +13,6 @@ import subprocess
 import pytest
 
 from qarl_bench.report import ReportConfig, write_report
-from qarl_bench.report.document import TOO_FEW
 
 from .test_report_write import md_row, md_table
 
@@ -89,14 +88,35 @@ def test_no_warning_for_the_paper_profile(tmp_path, registry, make_store):
     assert "Warning" not in (tmp_path / "out" / "index.md").read_text()
 
 
-def test_three_seeds_say_too_few_for_an_interval(quick_report):
+def test_three_seeds_show_their_range_labelled_once_per_caption(quick_report):
     md = (quick_report / "index.md").read_text()
-    row = md_row(md_table(md, "Returns per environment and algorithm"), "walker-walk", "sac")
-    assert row[3] == f"210.0 ({TOO_FEW})"
-    rarl = md_row(md_table(md, "Returns per environment and algorithm"), "walker-walk", "rarl")
-    assert rarl[3] == f"185.0 ({TOO_FEW})"
+    results = md_table(md, "Returns per environment and algorithm")
+    # walker-walk sac: seeds 200, 210, 220 (their IQM is their mean); rarl: seeds 180 and 190
+    assert md_row(results, "walker-walk", "sac")[3] == "210.0 (200.0 to 220.0)"
+    assert md_row(results, "walker-walk", "rarl")[3] == "185.0 (180.0 to 190.0)"
     assert "[" not in " ".join(md_row(md_table(md, "Robustness sweeps"), "walker-walk", "friction",
                                       "qarl"))
+    start = md.index("**Returns per environment and algorithm.**")
+    caption = md[start:md.index("\n", start)]
+    assert caption.count("(a to b) is the range of the seeds' values") == 1
+    assert "not a confidence interval: below 6 seeds per environment" in caption
+    assert "75.0% at 3 seeds" in caption  # 1 - 2 / 2**3
+    assert "bootstrap confidence interval (" not in caption  # no cell of it has one
+    assert "too few seeds for an interval" not in md
+
+
+def test_three_seeds_compare_by_an_exact_rank_test(quick_report):
+    from scipy.stats import mannwhitneyu
+
+    md = (quick_report / "index.md").read_text()
+    table = md_table(md, "Exact rank tests against sac")
+    row = md_row(table, "qarl", "walker-walk", "nominal")
+    # qarl 240, 250, 260 against sac 200, 210, 220: every pair higher
+    p = mannwhitneyu([240, 250, 260], [200, 210, 220], method="exact").pvalue
+    assert row[3:7] == ["3 vs 3", "1.00", f"{p:.3f}", f"{p:.3f}"]
+    assert row[7] == "40.00 [20.00, 60.00] (90.0%)"  # 3 against 3 cannot reach 95%
+    assert md_row(table, "qarl", "all", "nominal")[3] == "6 vs 6"
+    assert "Probability of improvement over sac" not in md
 
 
 def test_iqm_equal_to_the_mean_is_said(quick_report):
@@ -113,7 +133,7 @@ def test_every_dash_is_explained(quick_report):
     assert "vs adversary: sac (no trained adversary to evaluate against)" in caption
     assert ("vs best response: rarl, sac (no best response trained (evaluation.best_response not "
             "set))") in caption
-    for title in ("Returns per environment and algorithm", "Probability of improvement over sac",
+    for title in ("Returns per environment and algorithm", "Exact rank tests against sac",
                   "Scores normalised to sac", "Trials"):
         start = md.index(f"**{title}.**")
         caption, table = md[start:md.index("\n", start)], md_table(md, title)

@@ -16,7 +16,9 @@ from qarl_bench.errors import UserError
 from qarl_bench.report import ReportConfig, write_report
 from qarl_bench.report.formats import latex_escape
 
-FAST = ReportConfig(bootstrap=100, interval_min_seeds=2)  # the fixture's 3 seeds get intervals
+# the fixture's seeds (2 or 3 per cell) get bootstrap intervals at 50%, the coverage [min, max] of
+# 2 seeds reaches (aggregate.bootstrap_min_seeds)
+FAST = ReportConfig(bootstrap=100, interval_min_seeds=2, confidence=0.5)
 REQUIRED = ["suite", "profile", "environment", "algorithm", "curriculum", "seed", "trial_id",
             "evaluation", "parameter_1", "value_1", "parameter_2", "value_2", "return_mean",
             "return_std", "episodes"]
@@ -171,7 +173,8 @@ def test_settings_read_from_the_store(tmp_path, make_store, registry):
     files = write_report([run], tmp_path / "out", registry=registry)
     assert sorted(p.name for p in files) == ["index.md", "results.csv"]
     md = (tmp_path / "out" / "index.md").read_text()
-    assert "Probability of improvement over qarl" in md and "![" not in md
+    # 3 seeds at the default 95%: the comparison is the exact rank test
+    assert "Exact rank tests against qarl" in md and "![" not in md
 
 
 def test_bad_settings_are_one_line_user_errors(tmp_path, run_dir, registry, make_store):
@@ -243,7 +246,7 @@ def test_a_store_written_by_the_run_store_module(tmp_path, registry):
                                            (1.0 + t.seed, 3.0 + t.seed)))
         store.finish(t.id, True, None, {"env_steps": 10, "updates": 3, "wall_s": 1.0})
     store.close()
-    cfg = ReportConfig(bootstrap=20, interval_min_seeds=2, formats=("markdown", "csv"))
+    cfg = ReportConfig(bootstrap=20, interval_min_seeds=2, confidence=0.5, formats=("markdown", "csv"))
     write_report([tmp_path / "run"], tmp_path / "out", cfg, registry=registry)
     md = (tmp_path / "out" / "index.md").read_text()
     assert md_row(md, "cartpole-swingup", "sac")[3].startswith("2.500 [")  # mean of 2.0 and 3.0
@@ -265,7 +268,7 @@ def test_numbers_keep_their_significant_digits():
 def test_normalise_same_measure_divides_each_measure_by_the_references_own(
         shared_run_dir, registry, tmp_path):
     """Every measure of the reference itself scores about 1, and the caption says which scale."""
-    cfg = ReportConfig(bootstrap=100, normalise="same-measure", interval_min_seeds=2,
+    cfg = ReportConfig(bootstrap=100, normalise="same-measure", interval_min_seeds=2, confidence=0.5,
                        formats=("markdown",))
     write_report([shared_run_dir], tmp_path, cfg, registry=registry)
     md = (tmp_path / "index.md").read_text()
