@@ -37,9 +37,42 @@ def git_commit(where: Path) -> str | None:
     if result.returncode != 0:
         return None
     commit = result.stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
-                           capture_output=True, text=True, timeout=5, check=False).stdout.strip()
-    return commit + ("-dirty" if dirty else "")
+    return commit + ("-dirty" if changed_code(where) else "")
+
+
+# The tool's own outputs: a run or report written into the checkout (the committed examples under
+# reports/, run folders under runs/) is not a change of the code that computed it.
+OUTPUTS = ("reports", "runs")
+
+
+def changed_code(where: Path) -> list[str]:
+    """Tracked files of the checkout with uncommitted changes, the tool's outputs (``OUTPUTS``) left
+    out: ``git status --porcelain`` lines."""
+    pathspec = [":(top)", *(f":(top,exclude){o}" for o in OUTPUTS)]
+    out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *pathspec],
+                         cwd=where, capture_output=True, text=True, timeout=5, check=False).stdout
+    return [line for line in out.splitlines() if line.strip()]
+
+
+def instruction_set() -> dict[str, Any]:
+    """The CPU's vector instruction set, which picks MKL's and oneDNN's kernels (and so the last
+    digits of a float computation): the widest of AVX-512, AVX2, AVX, SSE4.2 the CPU reports in
+    /proc/cpuinfo, and whether it has AMX; {} where /proc/cpuinfo is not readable."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return {}
+    flags: set[str] = set()
+    model = ""
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "flags" and not flags:
+            flags = set(value.split())
+        elif key.strip() == "model name" and not model:
+            model = value.strip()
+    widest = next((name for name, flag in (("avx512", "avx512f"), ("avx2", "avx2"), ("avx", "avx"),
+                                           ("sse4.2", "sse4_2")) if flag in flags), "other")
+    return {"vector": widest, "amx": "amx_tile" in flags, "model": model}
 
 
 def profile_budgets(suite_file: Path) -> dict[str, dict[str, Any]]:
@@ -90,7 +123,8 @@ def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
         "versions": versions(),
         "git_commit": git_commit(Path(qarl_bench.__file__).resolve().parent),
         "host": {"name": socket.gethostname(), "platform": platform.platform(),
-                 "machine": platform.machine(), "cpus": _cpus(), "argv": sys.argv},
+                 "machine": platform.machine(), "cpus": _cpus(), "argv": sys.argv,
+                 "instruction_set": instruction_set()},
         "created": previous.get("created", now),
         "updated": now,
         "runs": previous.get("runs", 0) + 1,
