@@ -106,6 +106,21 @@ def _code_lines(ctx: ReportContext) -> list[str]:
     return lines or ["Versions and commit: no manifest in the store (written before manifests)."]
 
 
+def _rebuilt_lines(ctx: ReportContext) -> list[str]:
+    """What a store rebuilt from a report's results.csv (``report.from_csv``) cannot say."""
+    lines = []
+    for name, meta in ctx.data.runs:
+        found = meta.get("rebuilt_from")
+        if isinstance(found, dict):
+            lines.append(
+                f"Run {name} is rebuilt from {found.get('results_csv', 'a results.csv')} and its "
+                "manifest.json (the run's own store is not at hand): every trial's status and "
+                "every evaluation point's mean return are as stored; per-episode returns, learning "
+                "curves, env steps, updates, wall and CPU time and start times are not in it, so "
+                "the tables and figures built on them are left out or marked –.")
+    return lines
+
+
 def _profile_budgets(manifest: dict[str, Any]) -> dict[str, Any]:
     found = manifest.get("profile_budgets")
     if isinstance(found, dict):
@@ -160,7 +175,7 @@ def about(ctx: ReportContext) -> Section:
     descriptions = sorted({str((m.get("resolved_suite") or {}).get("description") or "")
                            for _, m in _manifests(ctx)} - {""})
     text = [f"Suite: {d}." if not d.endswith(".") else f"Suite: {d}" for d in descriptions]
-    text += [_budget_line(ctx), _evaluation_line(ctx), *_code_lines(ctx)]
+    text += [_budget_line(ctx), _evaluation_line(ctx), *_code_lines(ctx), *_rebuilt_lines(ctx)]
     return Section("Setup", tuple(text), warnings=tuple(budget_warnings(ctx)))
 
 

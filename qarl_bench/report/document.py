@@ -545,5 +545,8 @@ def missing(ctx: ReportContext) -> Section:
 
 
 def sections(ctx: ReportContext) -> list[Section]:
-    return [about(ctx), overview(ctx), results(ctx), robustness(ctx), comparison(ctx), training(ctx),
-            missing(ctx)]
+    from qarl_bench.report.verdicts import section as claims
+
+    found = claims(ctx)
+    return [about(ctx), overview(ctx), *([found] if found else []), results(ctx), robustness(ctx),
+            comparison(ctx), training(ctx), missing(ctx)]

@@ -76,8 +76,9 @@ def instruction_set() -> dict[str, Any]:
 
 
 def profile_budgets(suite_file: Path) -> dict[str, dict[str, Any]]:
-    """Every profile's seeds and budget as the suite file writes them ("default": the base suite), so
-    that a report can say how far its run is from the suite's other profiles (e.g. ``paper``)."""
+    """Every profile's seeds, budget and number of environments ("tasks") as the suite file writes
+    them ("default": the base suite), so that a report can say how far its run is from the suite's
+    other profiles (e.g. ``paper``)."""
     import yaml
 
     try:
@@ -90,8 +91,10 @@ def profile_budgets(suite_file: Path) -> dict[str, dict[str, Any]]:
     def entry(body: dict[str, Any], base: dict[str, Any] | None = None) -> dict[str, Any]:
         base = base or {}
         budget = body.get("budget") if isinstance(body.get("budget"), dict) else {}
+        environments = body.get("environments")
+        tasks = len(environments) if isinstance(environments, list) else base.get("tasks")
         return {"seeds": body.get("seeds", base.get("seeds")),
-                "budget": {**base.get("budget", {}), **budget}}
+                "budget": {**base.get("budget", {}), **budget}, "tasks": tasks}
 
     out = {"default": entry(raw)}
     profiles = raw.get("profiles")
