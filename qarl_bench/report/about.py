@@ -166,9 +166,60 @@ def budget_warnings(ctx: ReportContext) -> list[str]:
         out.append(
             f"Run {name} (profile {profile}) trains {ours / theirs:.1%} of the environment steps per "
             f"trial of the suite's paper profile ({budget_words(budget)}, against "
-            f"{budget_words(paper['budget'])}){seed_words}. Its numbers show the machinery and the "
-            "figures; they do not rank the algorithms and are not the paper's result.")
+            f"{budget_words(paper['budget'])}){seed_words}." + _evaluation_gap(ctx, manifest, trials)
+            + _weak_gap(ctx, trials) + " Its numbers show the machinery and the figures; they do "
+            "not rank the algorithms and are not the paper's result.")
     return out
+
+
+def _paper_entry(manifest: dict[str, Any], key: str) -> Any:
+    """One field of the paper profile's entry: as the manifest recorded it, else (older manifests)
+    read from the suite file when it is still there."""
+    paper = _profile_budgets(manifest).get(PAPER_PROFILE) or {}
+    if key in paper:
+        return paper[key]
+    suite_file = manifest.get("suite_file")
+    if suite_file and Path(suite_file).is_file():
+        from qarl_bench.run.manifest import profile_budgets
+
+        return (profile_budgets(Path(suite_file)).get(PAPER_PROFILE) or {}).get(key)
+    return None
+
+
+def _evaluation_gap(ctx: ReportContext, manifest: dict[str, Any], trials: list) -> str:
+    """' Its evaluation is reduced too: 3 episodes per point against 20, 5-point sweeps against
+    11.' where the run evaluates less than the paper profile ('' where not, or not known)."""
+    from qarl_bench.run.evaluation import EvaluationConfig
+
+    parts = []
+    stored = _common([t.config.get("evaluation") for t in trials
+                      if isinstance(t.config.get("evaluation"), dict)])
+    paper = _paper_entry(manifest, "evaluation")
+    if isinstance(stored, dict) and isinstance(paper, dict):
+        ours = stored.get("episodes", EvaluationConfig().episodes)
+        theirs = paper.get("episodes", EvaluationConfig().episodes)
+        if ours < theirs:
+            parts.append(f"{ours} episodes per point against {theirs}")
+    points = sorted({len(ctx.data.sweep(t, p)[0]) for t in trials if t.done
+                     for p in ctx.data.parameters(t.environment, "sweep")} - {0})
+    paper_points = _paper_entry(manifest, "sweep_points")
+    if points and paper_points and max(points) < min(paper_points):
+        words = lambda v: "/".join(map(str, v))  # noqa: E731
+        parts.append(f"{words(points)}-point sweeps against {words(paper_points)}")
+    return f" Its evaluation is reduced too: {', '.join(parts)}." if parts else ""
+
+
+def _weak_gap(ctx: ReportContext, trials: list) -> str:
+    """' In 6 of 12 seeds ...' when best responses scored above the nominal return."""
+    data = ctx.data
+    scored = [t for t in trials if t.done and data.rows(t, "best_response") and data.rows(t, "nominal")]
+    weak = [t for t in scored
+            if data.point_score(t, "best_response") > data.point_score(t, "nominal")]
+    if not weak:
+        return ""
+    return (f" In {len(weak)} of {len(scored)} seeds the best response scored above the nominal "
+            "return: a best response should be the worst case a protagonist meets, so at this "
+            "budget it is too weak to be one (evaluation.best_response.steps).")
 
 
 def about(ctx: ReportContext) -> Section:

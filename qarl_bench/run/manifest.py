@@ -76,9 +76,9 @@ def instruction_set() -> dict[str, Any]:
 
 
 def profile_budgets(suite_file: Path) -> dict[str, dict[str, Any]]:
-    """Every profile's seeds, budget and number of environments ("tasks") as the suite file writes
-    them ("default": the base suite), so that a report can say how far its run is from the suite's
-    other profiles (e.g. ``paper``)."""
+    """Every profile's seeds, budget, number of environments ("tasks"), evaluation block and the
+    points of its sweeps as the suite file writes them ("default": the base suite), so that a report
+    can say how far its run is from the suite's other profiles (e.g. ``paper``)."""
     import yaml
 
     try:
@@ -93,8 +93,13 @@ def profile_budgets(suite_file: Path) -> dict[str, dict[str, Any]]:
         budget = body.get("budget") if isinstance(body.get("budget"), dict) else {}
         environments = body.get("environments")
         tasks = len(environments) if isinstance(environments, list) else base.get("tasks")
+        evaluation = body.get("evaluation") if isinstance(body.get("evaluation"), dict) else {}
+        evaluation = {**base.get("evaluation", {}), **evaluation}
+        points = (_sweep_points(environments) if isinstance(environments, list)
+                  else base.get("sweep_points"))
         return {"seeds": body.get("seeds", base.get("seeds")),
-                "budget": {**base.get("budget", {}), **budget}, "tasks": tasks}
+                "budget": {**base.get("budget", {}), **budget}, "tasks": tasks,
+                "evaluation": evaluation, "sweep_points": points}
 
     out = {"default": entry(raw)}
     profiles = raw.get("profiles")
@@ -102,6 +107,26 @@ def profile_budgets(suite_file: Path) -> dict[str, dict[str, Any]]:
         if isinstance(body, dict):
             out[str(name)] = entry(body, out["default"])
     return out
+
+
+def _sweep_points(environments: list[Any]) -> list[int]:
+    """The distinct point counts of the environments' sweeps, from the presets' robustness
+    parameters and the entries' own (no model is loaded)."""
+    from qarl_bench.envs.presets import dm_control_presets, gymnasium_presets
+
+    presets = {**dm_control_presets(), **gymnasium_presets()}
+    found: set[int] = set()
+    for entry in environments:
+        entry = {"preset": entry} if isinstance(entry, str) else entry
+        if not isinstance(entry, dict):
+            continue
+        preset = presets.get(str(entry.get("preset")), ({}, ""))[0].get("robustness") or {}
+        own = entry.get("robustness") if isinstance(entry.get("robustness"), dict) else {}
+        for name in {*preset, *own}:
+            merged = {**(preset.get(name) or {}), **(own.get(name) or {})}
+            if isinstance(merged.get("points"), int):
+                found.add(merged["points"])
+    return sorted(found)
 
 
 def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:

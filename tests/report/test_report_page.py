@@ -27,7 +27,8 @@ MANIFEST = {
         "default": {"seeds": 5, "budget": {"iterations": 200, "episodes_per_phase": 5,
                                            "horizon": 500}},
         "paper": {"seeds": 5, "budget": {"iterations": 200, "episodes_per_phase": 5,
-                                         "horizon": 500}},
+                                         "horizon": 500},
+                  "evaluation": {"episodes": 20}, "sweep_points": [11]},
         "quick": {"seeds": 3, "budget": {"iterations": 8, "episodes_per_phase": 2,
                                          "horizon": 500}}},
 }
@@ -63,6 +64,10 @@ def test_the_page_states_the_setup_and_warns_about_the_budget(quick_report):
     setup = md[md.index("## Setup"):md.index("## Overview")]
     assert "> **Warning.** Run mujoco-quick (profile quick) trains 1.6% of the environment steps" in setup
     assert "they do not rank the algorithms" in setup and "3 seeds instead of 5" in setup
+    # the evaluation is reduced too, and the weak best responses (2 qarl seeds) are named
+    assert "Its evaluation is reduced too: 3 episodes per point against 20, 2/3-point sweeps " \
+        "against 11." in setup
+    assert "In 2 of 6 seeds the best response scored above the nominal return" in setup
     assert "Suite: QARL paper study on the dm_control suite." in setup
     assert "8 iterations, 2 episodes per training phase, horizon 500 steps" in setup
     assert "measured per finished trial: 4,000 environment steps" in setup
