@@ -407,8 +407,8 @@ def rank_words(ctx: ReportContext, against: str) -> str:
         "is higher, ties half (0.5: no difference), averaged over environments in 'all'. p: the "
         "exact two-sided p of the Mann-Whitney U test (in 'all': of the stratified permutation "
         "test that exchanges seeds within each environment); min p: the smallest p these seed "
-        "counts can give (0.029 for 4 against 4), so a p above 0.05 with min p above 0.05 means "
-        "the seeds cannot tell at all. shift: the Hodges-Lehmann estimate of the algorithm's score "
+        f"counts can give (0.029 for 4 against 4; where it exceeds {1 - c.confidence:g}, these "
+        "seeds cannot show a difference at all). shift: the Hodges-Lehmann estimate of the algorithm's score "
         f"minus {against}'s (the median of the pairwise differences) with its exact "
         "distribution-free interval and that interval's coverage (the widest interval, [min, max] "
         f"of the differences, when too few seeds reach {c.confidence:.0%}); per environment only.")
