@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from qarl_bench.report.context import ReportContext, Section
+from qarl_bench.report.context import ReportContext, Section, Table
 
 PAPER_PROFILE = "paper"
 FAR_BELOW = 0.1  # a run with less than this fraction of the paper profile's env steps ranks nothing
@@ -222,12 +222,88 @@ def _weak_gap(ctx: ReportContext, trials: list) -> str:
             "budget it is too weak to be one (evaluation.best_response.steps).")
 
 
+def _commit_words(commit: str | None) -> str:
+    commit = commit or "unknown"
+    return (f"{commit.removesuffix('-dirty')[:12]} (-dirty: uncommitted changes)"
+            if commit.endswith("-dirty") else commit[:12])
+
+
+def _by_invocation(trials: list, roles: dict[str, dict[str, list[int]]], role: str) -> str:
+    """'1: seeds 0 1; 2: seed 2' for one cell's trials and one role; '–' where none is recorded."""
+    seeds: dict[int, list[int]] = {}
+    for t in trials:
+        for inv in roles.get(t.id, {}).get(role, []):
+            seeds.setdefault(inv, []).append(t.seed)
+    if not seeds:
+        return "–"
+    return "; ".join(f"{inv}: seed{'s' if len(v) > 1 else ''} {' '.join(map(str, sorted(v)))}"
+                     for inv, v in sorted(seeds.items()))
+
+
+def provenance(ctx: ReportContext) -> tuple[list[str], list[Table]]:
+    """Per run: its invocations (commit, argv, versions, times, trials executed, outcome) and, per
+    cell, which invocation trained and which evaluated each seed; or what is known without them."""
+    from qarl_bench.report.data import INVOCATIONS, TRIAL_INVOCATIONS
+
+    text, tables = [], []
+    for name, meta in ctx.data.runs:
+        invocations = meta.get(INVOCATIONS) or []
+        roles = meta.get(TRIAL_INVOCATIONS) or {}
+        if not invocations:
+            manifest = meta.get("manifest") if isinstance(meta.get("manifest"), dict) else {}
+            count = manifest.get("runs")
+            text.append(
+                f"Run {name}: its store records no invocations (written before they were): the "
+                f"commit and argv above are its latest invocation's"
+                + (f", of {count}" if count else "") + "; which code trained or evaluated each "
+                "trial is not recorded.")
+            continue
+        rows = []
+        for inv in invocations:
+            versions = inv.get("versions") or {}
+            listed = ", ".join(f"{k} {v}" for k, v in sorted(versions.items())
+                               if v and k in ("qarl_bench", "torch", "mujoco", "dm_control"))
+            isa = ((inv.get("host") or {}).get("instruction_set") or {}).get("vector") or "–"
+            argv = inv.get("argv") or []
+            shown = " ".join(["qarl-bench", *argv[1:]]) if argv else "–"
+            rows.append((str(inv["id"]), inv.get("started") or "–", inv.get("finished") or "–",
+                         _commit_words(inv.get("git_commit")), shown, listed or "–", isa,
+                         str(inv.get("executed") if inv.get("executed") is not None else "–"),
+                         inv.get("outcome") or "killed (no end recorded)"))
+        tables.append(Table(
+            f"invocations-{name}", f"Invocations of run {name}",
+            "Every `run` command on the folder, in order: when it started and ended (UTC), the "
+            "commit of the code (-dirty: changed code; the tool's outputs do not count), the "
+            "command, the main versions, the CPU's vector instruction set, how many trials it "
+            "handed to a worker, and how it ended.",
+            ("invocation", "started", "ended", "commit", "command", "versions", "instruction set",
+             "trials executed", "outcome"), tuple(rows), 1))
+        cells = []
+        data = ctx.data
+        for env in data.environments():
+            for alg in data.algorithms():
+                trials = [t for t in data.trials if t.run == name and t.environment == env
+                          and t.algorithm == alg]
+                if trials:
+                    cells.append((env, alg, _by_invocation(trials, roles, "trained"),
+                                  _by_invocation(trials, roles, "evaluated")))
+        tables.append(Table(
+            f"provenance-{name}", f"Which invocation trained and evaluated each seed ({name})",
+            "Per cell, the invocations (numbers of the table above) that trained at least one "
+            "iteration of a seed (a resumed seed has several) and that stored its evaluation; – "
+            "where none is recorded.", ("environment", "algorithm", "trained by", "evaluated by"),
+            tuple(cells), 2))
+    return text, tables
+
+
 def about(ctx: ReportContext) -> Section:
     descriptions = sorted({str((m.get("resolved_suite") or {}).get("description") or "")
                            for _, m in _manifests(ctx)} - {""})
     text = [f"Suite: {d}." if not d.endswith(".") else f"Suite: {d}" for d in descriptions]
-    text += [_budget_line(ctx), _evaluation_line(ctx), *_code_lines(ctx), *_rebuilt_lines(ctx)]
-    return Section("Setup", tuple(text), warnings=tuple(budget_warnings(ctx)))
+    known, tables = provenance(ctx)
+    text += [_budget_line(ctx), _evaluation_line(ctx), *_code_lines(ctx), *known,
+             *_rebuilt_lines(ctx)]
+    return Section("Setup", tuple(text), tuple(tables), warnings=tuple(budget_warnings(ctx)))
 
 
 def seeds_per_cell(ctx: ReportContext) -> list[int]:

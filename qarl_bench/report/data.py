@@ -17,7 +17,11 @@ import numpy as np
 
 from qarl_bench.errors import UserError
 from qarl_bench.run.evaluation import KINDS
+from qarl_bench.run.invocations import read as read_invocations
 from qarl_bench.store import Store
+
+# keys under which a run's meta carries its invocations (run.invocations), beside the stored meta
+INVOCATIONS, TRIAL_INVOCATIONS = "invocations (recorded)", "trial invocations (recorded)"
 
 
 @dataclass(frozen=True)
@@ -212,6 +216,8 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
         try:
             meta = {r["key"]: _meta_value(r["value"]) for r in store.rows("meta")}
             t_rows, e_rows, c_rows = store.rows("trials"), store.rows("evaluations"), store.rows("curves")
+            # run.invocations: empty lists for a store from before invocations were recorded
+            meta[INVOCATIONS], meta[TRIAL_INVOCATIONS] = read_invocations(store.db)
         except sqlite3.DatabaseError as exc:
             raise UserError(f"{path}: not a readable run store ({exc})") from exc
         finally:

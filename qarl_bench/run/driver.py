@@ -11,6 +11,7 @@ from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.run.batching import _by_batch, batch_size, default_jobs  # noqa: F401 (re-exported)
 from qarl_bench.run.cost import group_parts
+from qarl_bench.run.invocations import Invocation
 from qarl_bench.run.manifest import write_manifest
 from qarl_bench.run.progress import Progress
 from qarl_bench.run.worker import GroupJob, GroupResult, group_id
@@ -114,10 +115,22 @@ def _remove_temporaries(run_dir: Path) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, seed_batch, live,
-                sinks=(), timeout=None, max_retries=MAX_RETRIES, registry=None, calibration=None,
-                executor_options=None):
-    write_manifest(run_dir, plan, store)
+def _run_locked(plan, run_dir, store, *args, **kwargs):
+    """One invocation, recorded in the store's invocations tables (``run.invocations``)."""
+    invocation = Invocation(store.db, write_manifest(run_dir, plan, store))
+    try:
+        summary = _run_invocation(plan, run_dir, store, invocation, *args, **kwargs)
+    except BaseException:
+        with contextlib.suppress(Exception):  # the store may be what failed: keep the first error
+            invocation.end(0, "failed")
+        raise
+    invocation.end(summary.executed, "interrupted" if summary.interrupted else "finished")
+    return summary
+
+
+def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, rerun_failed,
+                    seed_batch, live, sinks=(), timeout=None, max_retries=MAX_RETRIES,
+                    registry=None, calibration=None, executor_options=None):
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
     store.set_meta("report", plan.trials[0].report)
@@ -199,9 +212,16 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
             store.truncate_curve(event[1], event[2])
         elif kind == "eval":
             store.add_evaluation(event[1], event[2])
+            invocation.touch(event[1], "evaluated")
         elif kind == "progress":
             if event[2].get("phase") == "starting" and event[1] in by_group:
                 store.mark_started([t.id for t in by_group[event[1]].trials])
+            if event[2].get("phase") == "train" and event[1] in by_group:
+                # an iteration was trained in this invocation (a resumed group resends the curve
+                # rows of its checkpoint: those are not training)
+                for t in by_group[event[1]].trials:
+                    if t.id not in passengers:
+                        invocation.touch(t.id, "trained")
             progress.update(event[1], event[2])
         elif kind == "log":
             progress.note(event[1], event[2])

@@ -75,6 +75,9 @@ def test_the_page_states_the_setup_and_warns_about_the_budget(quick_report):
     assert "best response: a fresh adversary trained 3,000 env steps" in setup
     assert "commit 0123456789abcdef with uncommitted changes (-dirty)" in setup
     assert "torch 2.13.0" in setup
+    assert ("its store records no invocations (written before they were): the commit and argv "
+            "above are its latest invocation's, of 2; which code trained or evaluated each trial "
+            "is not recorded.") in setup
     html = (quick_report / "index.html").read_text()
     assert '<div class="warning"><b>Warning.</b> Run mujoco-quick' in html
 
