@@ -300,7 +300,11 @@ def about(ctx: ReportContext) -> Section:
     descriptions = sorted({str((m.get("resolved_suite") or {}).get("description") or "")
                            for _, m in _manifests(ctx)} - {""})
     text = [f"Suite: {d}." if not d.endswith(".") else f"Suite: {d}" for d in descriptions]
+    from qarl_bench.report.strength import strength_table
+
     known, tables = provenance(ctx)
+    strength = strength_table(ctx)
+    tables += [strength] if strength is not None else []
     text += [_budget_line(ctx), _evaluation_line(ctx), *_code_lines(ctx), *known,
              *_rebuilt_lines(ctx)]
     return Section("Setup", tuple(text), tuple(tables), warnings=tuple(budget_warnings(ctx)))
