@@ -474,3 +474,74 @@ def spread(scores: np.ndarray, fn: Metric) -> Interval:
     pooled = np.concatenate(cols)
     return Interval(float(fn(pooled)), float(pooled.min()), float(pooled.max()), len(pooled),
                     len(cols))
+
+
+# --------------------------------------------------------------------------------------------------
+# Seeds needed: power by resampling the measured spread
+# --------------------------------------------------------------------------------------------------
+
+SEED_COUNTS = (4, 5, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50, 60, 80, 100)
+
+
+def _smoothed(values: np.ndarray, n: int, sims: int, rng: np.random.Generator) -> np.ndarray:
+    """sims x n draws from the smoothed bootstrap of values: a resampled value plus Gaussian noise of
+    Silverman's bandwidth (1.06 sd n^-1/5), so that a handful of seeds is not taken as the whole
+    distribution."""
+    sd = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+    h = 1.06 * sd * len(values) ** -0.2
+    return values[rng.integers(0, len(values), (sims, n))] + h * rng.standard_normal((sims, n))
+
+
+def rank_power(x: np.ndarray, y: np.ndarray, n: int, alpha: float = 0.05, sims: int = 1000,
+               rng: np.random.Generator | None = None) -> float:
+    """The share of simulated designs with n seeds per side and environment in which the two-sided
+    stratified Mann-Whitney test (its normal approximation; equal weight per environment) rejects
+    at level alpha. x: (n_x, n_tasks), y: (n_y, n_tasks); each environment's seeds are drawn from
+    the smoothed bootstrap of that environment's measured seeds."""
+    from scipy.stats import norm, rankdata
+
+    pairs = _paired_tasks(x, y)
+    if not pairs:
+        return np.nan
+    rng = rng if rng is not None else np.random.default_rng(0)
+    stat = np.zeros(sims)
+    for a, b in pairs:
+        both = np.concatenate([_smoothed(a, n, sims, rng), _smoothed(b, n, sims, rng)], axis=1)
+        ranks = rankdata(both, axis=1)
+        stat += (ranks[:, :n].sum(axis=1) - n * (n + 1) / 2) / (n * n)  # P(X > Y) per design
+    k = len(pairs)
+    z = (stat / k - 0.5) / np.sqrt((2 * n + 1) / (12 * n * n * k))
+    return float(np.mean(np.abs(z) > norm.ppf(1 - alpha / 2)))
+
+
+@dataclass(frozen=True)
+class SeedsNeeded:
+    """The fewest seeds per side and environment (of ``SEED_COUNTS``) whose simulated power reaches
+    the target, None when even the largest does not; the power at that count, and the effect size
+    (Cohen's d, pooled sd, averaged over environments) the run measured."""
+
+    seeds: int | None
+    power: float
+    effect: float
+
+
+def seeds_needed(x: np.ndarray, y: np.ndarray, alpha: float = 0.05, power: float = 0.8,
+                 sims: int = 1000, rng: np.random.Generator | None = None,
+                 counts: tuple[int, ...] = SEED_COUNTS) -> SeedsNeeded:
+    """``rank_power`` over increasing seed counts until it reaches ``power``. x, y: (n, n_tasks)."""
+    pairs = _paired_tasks(x, y)
+    if not pairs:
+        return SeedsNeeded(None, np.nan, np.nan)
+    effects = []
+    for a, b in pairs:
+        pooled = np.sqrt((np.var(a, ddof=1) + np.var(b, ddof=1)) / 2) if min(len(a), len(b)) > 1 \
+            else np.nan
+        effects.append((a.mean() - b.mean()) / pooled if pooled and np.isfinite(pooled) else np.nan)
+    effect = float(np.nanmean(effects)) if np.isfinite(effects).any() else np.nan
+    rng = rng if rng is not None else np.random.default_rng(0)
+    got = np.nan
+    for n in counts:
+        got = rank_power(x, y, n, alpha, sims, rng)
+        if got >= power:
+            return SeedsNeeded(n, got, effect)
+    return SeedsNeeded(None, got, effect)

@@ -545,8 +545,9 @@ def missing(ctx: ReportContext) -> Section:
 
 
 def sections(ctx: ReportContext) -> list[Section]:
+    from qarl_bench.report.power import section as needs
     from qarl_bench.report.verdicts import section as claims
 
-    found = claims(ctx)
+    found, needed = claims(ctx), needs(ctx)
     return [about(ctx), overview(ctx), *([found] if found else []), results(ctx), robustness(ctx),
-            comparison(ctx), training(ctx), missing(ctx)]
+            comparison(ctx), *([needed] if needed else []), training(ctx), missing(ctx)]
