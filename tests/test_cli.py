@@ -141,7 +141,7 @@ def test_report_overrides_are_checked_and_applied(tmp_path):
     assert good.returncode == 0, good.stderr
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["index.md", "results.csv"]
     md = (tmp_path / "r" / "index.md").read_text()
-    assert "Statistic over seeds: mean" in md and "Probability of improvement over qarl" in md
+    assert "Statistic over seeds: mean" in md and "Exact rank tests against qarl" in md  # 3 seeds
 
 
 def test_report_settings_of_a_suite_are_checked_at_validate(tmp_path):
