@@ -65,6 +65,14 @@ class ReportContext:
     def metric(self) -> aggregate.Metric:
         return self.metrics[self.config.metric].fn
 
+    @property
+    def min_seeds(self) -> int:
+        """Seeds per environment from which a cell gets a bootstrap interval: ``interval_min_seeds``,
+        and never fewer than the count whose [min, max] can reach the asked coverage of the median
+        (``aggregate.bootstrap_min_seeds``: 6 at 95%), since a percentile bootstrap spans no more."""
+        c = self.config
+        return max(c.interval_min_seeds, aggregate.bootstrap_min_seeds(c.confidence))
+
     def interval(self, scores: np.ndarray, fn: aggregate.Metric, *key: str) -> aggregate.Interval:
         """A bootstrap interval whose draws depend only on the bootstrap seed and ``key``."""
         cfg = self.config

@@ -55,11 +55,8 @@ def fmt(iv: aggregate.Interval, digits: int | None = None, n: int | None = None,
 
 
 def min_seeds(ctx: ReportContext) -> int:
-    """Seeds per environment from which a cell gets a bootstrap interval: ``interval_min_seeds``,
-    and never fewer than the count whose [min, max] can reach the asked coverage of the median
-    (``aggregate.bootstrap_min_seeds``: 6 at 95%), since a percentile bootstrap spans no more."""
-    c = ctx.config
-    return max(c.interval_min_seeds, aggregate.bootstrap_min_seeds(c.confidence))
+    """``ReportContext.min_seeds``: from this many seeds per environment on, bootstrap intervals."""
+    return ctx.min_seeds
 
 
 def too_few(ctx: ReportContext, iv: aggregate.Interval, sides: int = 1) -> bool:

@@ -2,7 +2,7 @@
 cannot tell, with the test that decided it.
 
 A claim is "algorithm A scores above algorithm B on a measure". The test is the one the report uses
-for the comparison at this seed count: below ``document.min_seeds`` seeds per environment the exact
+for the comparison at this seed count: below ``ReportContext.min_seeds`` seeds per environment the exact
 two-sided (stratified) Mann-Whitney test, from there on the stratified-bootstrap interval of the
 probability of improvement; at level 1 - confidence. A significant difference in the claimed
 direction reproduces the claim; one in the other direction does not reproduce it at this budget
@@ -104,8 +104,6 @@ def budget_words(ctx: ReportContext) -> str | None:
 
 def judge(ctx: ReportContext, claim: Claim, measure, budget: str | None) -> Verdict | None:
     """One claim on one measure; None when either algorithm has no score of it."""
-    from qarl_bench.report.document import min_seeds
-
     data, c = ctx.data, ctx.config
     envs = data.environments()
     x, y = data.matrix(claim.above, envs, measure.score), data.matrix(claim.below, envs, measure.score)
@@ -114,7 +112,7 @@ def judge(ctx: ReportContext, claim: Claim, measure, budget: str | None) -> Verd
         return None
     alpha = 1 - c.confidence
     level = f"{alpha:g} level"
-    small = min(min(len(a), len(b)) for a, b in pairs) < min_seeds(ctx)
+    small = min(min(len(a), len(b)) for a, b in pairs) < ctx.min_seeds
     env_words = f"{len(pairs)} env" if len(pairs) > 1 else envs[0] if len(envs) == 1 else "1 env"
     if small:
         test = aggregate.rank_test(x, y, c.confidence)
