@@ -277,7 +277,7 @@ def provenance(ctx: ReportContext) -> tuple[list[str], list[Table]]:
             "command, the main versions, the CPU's vector instruction set, how many trials it "
             "handed to a worker, and how it ended.",
             ("invocation", "started", "ended", "commit", "command", "versions", "instruction set",
-             "trials executed", "outcome"), tuple(rows), 1))
+             "trials executed", "outcome"), tuple(rows), 0))  # 0: every column wraps
         cells = []
         data = ctx.data
         for env in data.environments():

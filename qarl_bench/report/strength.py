@@ -99,4 +99,4 @@ def strength_table(ctx: ReportContext) -> Table | None:
         "Per task, each pushed body with its axes, the adversary's force bound per axis in newtons "
         "and in units of that body's own weight (its mass in the MuJoCo model times gravity), and "
         f"{ref}'s mean nominal return for scale." + random_words,
-        ("environment", "pushed bodies: bound", f"{ref} nominal", *kinds), tuple(rows), 2)
+        ("environment", "pushed bodies: bound", f"{ref} nominal", *kinds), tuple(rows), 1)

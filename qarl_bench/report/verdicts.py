@@ -188,5 +188,5 @@ def section(ctx: ReportContext) -> Section | None:
         "paper profile at its full budget says not reproduced), or cannot tell (no significant "
         f"difference); with the test that decided it, each at the {1 - ctx.config.confidence:g} "
         f"level on its own (no correction for the {len(found)} tests).",
-        ("claim", "measure", "verdict", "decided by"), rows, 2)
+        ("claim", "measure", "verdict", "decided by"), rows, 0)  # 0: every column wraps
     return Section("The paper's claims", (*head, *claim_summary(found)), (table,))
