@@ -528,7 +528,7 @@ class SeedsNeeded:
 def seeds_needed(x: np.ndarray, y: np.ndarray, alpha: float = 0.05, power: float = 0.8,
                  sims: int = 1000, rng: np.random.Generator | None = None,
                  counts: tuple[int, ...] = SEED_COUNTS) -> SeedsNeeded:
-    """``rank_power`` over increasing seed counts until it reaches ``power``. x, y: (n, n_tasks)."""
+    """The fewest of ``counts`` whose ``rank_power`` reaches ``power``. x, y: (n, n_tasks)."""
     pairs = _paired_tasks(x, y)
     if not pairs:
         return SeedsNeeded(None, np.nan, np.nan)
@@ -539,9 +539,13 @@ def seeds_needed(x: np.ndarray, y: np.ndarray, alpha: float = 0.05, power: float
         effects.append((a.mean() - b.mean()) / pooled if pooled and np.isfinite(pooled) else np.nan)
     effect = float(np.nanmean(effects)) if np.isfinite(effects).any() else np.nan
     rng = rng if rng is not None else np.random.default_rng(0)
-    got = np.nan
-    for n in counts:
-        got = rank_power(x, y, n, alpha, sims, rng)
-        if got >= power:
-            return SeedsNeeded(n, got, effect)
-    return SeedsNeeded(None, got, effect)
+    # power grows with the seed count: the largest first, then bisection (4 or 5 evaluations of 15)
+    found = {len(counts) - 1: rank_power(x, y, counts[-1], alpha, sims, rng)}
+    if found[len(counts) - 1] < power:
+        return SeedsNeeded(None, found[len(counts) - 1], effect)
+    low, high = 0, len(counts) - 1  # counts[high] reaches the power
+    while low < high:
+        mid = (low + high) // 2
+        found[mid] = rank_power(x, y, counts[mid], alpha, sims, rng)
+        low, high = (low, mid) if found[mid] >= power else (mid + 1, high)
+    return SeedsNeeded(counts[high], found[high], effect)
