@@ -359,6 +359,7 @@ class RankTest:
     shift_low: float = np.nan
     shift_high: float = np.nan
     shift_coverage: float = np.nan
+    exact: bool = True  # False: seed counts past exact enumeration, the normal approximation
 
 
 def _u_distribution(scores: np.ndarray, n_x: int) -> dict[float, int]:
@@ -395,15 +396,13 @@ def rank_test(x: np.ndarray, y: np.ndarray, confidence: float = 0.95) -> RankTes
     permutation distributions (seeds exchanged within an environment only). One environment without
     ties: the p of ``scipy.stats.mannwhitneyu(x, y, method="exact")``.
     """
+    from math import comb
+
     pairs = _paired_tasks(x, y)
     if not pairs:
         return RankTest(np.nan, np.nan, np.nan, 0, 0, 0)
-    for a, b in pairs:
-        from math import comb
-
-        if comb(len(a) + len(b), len(a)) > MAX_SPLITS:
-            raise ValueError(f"{len(a)} against {len(b)} seeds is past exact enumeration: use the "
-                             "bootstrap path (enough seeds for it)")
+    if any(comb(len(a) + len(b), len(a)) > MAX_SPLITS for a, b in pairs):
+        return _rank_test_normal(pairs, confidence)
     dist: dict[float, int] = {0.0: 1}
     min_dist: dict[float, int] = {0.0: 1}
     observed = 0.0
@@ -427,6 +426,31 @@ def rank_test(x: np.ndarray, y: np.ndarray, confidence: float = 0.95) -> RankTes
     low, high, coverage = hodges_lehmann_interval(a, b, confidence)
     return RankTest(test.probability, test.p, test.min_p, n_x, n_y, 1,
                     hodges_lehmann(a, b), low, high, coverage)
+
+
+def _rank_test_normal(pairs: list[tuple[np.ndarray, np.ndarray]], confidence: float) -> RankTest:
+    """``rank_test`` by the normal approximation (no tie correction), for seed counts past exact
+    enumeration: the mean over environments of P(X > Y) against its null mean 0.5 and variance."""
+    from math import comb
+
+    from scipy.stats import norm
+
+    k = len(pairs)
+    observed = float(np.mean([_improvement(a, b) for a, b in pairs]))
+    var = sum((len(a) + len(b) + 1) / (12 * len(a) * len(b)) for a, b in pairs) / k ** 2
+    p = float(min(1.0, 2 * norm.sf(abs(observed - 0.5) / np.sqrt(var))))
+    min_p = float(min(1.0, 2 * np.prod([1 / comb(len(a) + len(b), len(a)) for a, b in pairs])))
+    n_x, n_y = sum(len(a) for a, _ in pairs), sum(len(b) for _, b in pairs)
+    if k != 1:
+        return RankTest(observed, p, min_p, n_x, n_y, k, exact=False)
+    a, b = pairs[0]
+    m, n = len(a), len(b)
+    d = np.sort((a[:, None] - b[None, :]).ravel())
+    z = norm.ppf(1 - (1 - confidence) / 2)
+    c = max(1, int(np.floor(m * n / 2 - z * np.sqrt(m * n * (m + n + 1) / 12))))
+    coverage = 1 - 2 * norm.cdf((c - 0.5 - m * n / 2) / np.sqrt(m * n * (m + n + 1) / 12))
+    return RankTest(observed, p, min_p, n_x, n_y, 1, hodges_lehmann(a, b), float(d[c - 1]),
+                    float(d[len(d) - c]), float(coverage), exact=False)
 
 
 def _convolve(p: dict[float, int], q: dict[float, int]) -> dict[float, int]:

@@ -388,7 +388,8 @@ def rank_rows(ctx: ReportContext, measures: list[Measure], algorithms: list[str]
                 else:
                     shift = DASH
                 rows.append([alg, scope, m.label, f"{test.n_x} vs {test.n_y}",
-                             f"{test.probability:.2f}", _p(test.p), _p(test.min_p), shift])
+                             f"{test.probability:.2f}", _p(test.p) if test.exact else
+                             f"≈{_p(test.p)}", _p(test.min_p), shift])
     return rows
 
 
@@ -408,7 +409,8 @@ def rank_words(ctx: ReportContext, against: str) -> str:
         "seeds cannot show a difference at all). shift: the Hodges-Lehmann estimate of the algorithm's score "
         f"minus {against}'s (the median of the pairwise differences) with its exact "
         "distribution-free interval and that interval's coverage (the widest interval, [min, max] "
-        f"of the differences, when too few seeds reach {c.confidence:.0%}); per environment only.")
+        f"of the differences, when too few seeds reach {c.confidence:.0%}); per environment only. "
+        "≈: seed counts past exact enumeration, the normal approximation.")
 
 
 def comparison(ctx: ReportContext) -> Section:

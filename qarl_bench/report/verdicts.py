@@ -118,7 +118,8 @@ def judge(ctx: ReportContext, claim: Claim, measure, budget: str | None) -> Verd
         test = aggregate.rank_test(x, y, c.confidence)
         p_words = f"p = {test.p:.3f}" if test.p >= 0.001 else f"p = {test.p:.1e}"
         stratified = "stratified " if test.n_tasks > 1 else ""
-        decided = (f"exact two-sided {stratified}Mann-Whitney U, {test.n_x} vs {test.n_y} seeds "
+        how = "exact" if test.exact else "normal-approximation"
+        decided = (f"{how} two-sided {stratified}Mann-Whitney U, {test.n_x} vs {test.n_y} seeds "
                    f"({env_words}): P({claim.above} > {claim.below}) = {test.probability:.2f}, "
                    f"{p_words} at the {level}")
         if test.p < alpha:

@@ -217,3 +217,16 @@ def test_stratified_rank_test_is_the_exact_permutation_test():
     assert test.p == pytest.approx(expected)
     assert np.isnan(test.shift)  # a shift is per environment
     assert test.n_tasks == 2
+
+
+def test_seed_counts_past_exact_enumeration_use_the_normal_approximation():
+    from scipy.stats import mannwhitneyu
+
+    rng = np.random.default_rng(4)
+    x, y = rng.normal(0.5, 1, 30), rng.normal(0, 1, 25)
+    test = agg.rank_test(x[:, None], y[:, None])
+    assert not test.exact
+    reference = mannwhitneyu(x, y, method="asymptotic", use_continuity=False).pvalue
+    assert test.p == pytest.approx(reference, rel=1e-9)
+    assert test.shift_low < test.shift < test.shift_high
+    assert test.shift_coverage == pytest.approx(0.95, abs=0.01)
