@@ -8,7 +8,9 @@ smoothing widens a handful of seeds' spread, so the count errs on the side of mo
 
 Iterations: from the learning curves, whether the reference's nominal return was still rising over
 the last third of the iterations (then the run stopped before its plateau, and more iterations than
-it ran are needed before a comparison at a plateau; a count cannot be read off a rising curve).
+it ran are needed before a comparison at a plateau; a count cannot be read off a rising curve); and,
+for a self-paced Gamma teacher (QARL's), how many of its trust-region steps to the target it took,
+and the iterations the rest takes at that pace.
 
 CPU-hours: the plan's estimate (``run.cost``) of the suite file's profile with that many seeds, on
 this host, from its cached calibration; not priced where the suite file or a calibration is missing.
@@ -113,6 +115,73 @@ def rising(ctx: ReportContext) -> list[str]:
     return lines
 
 
+def teacher_steps(shape: float, params: dict[str, Any]) -> int | None:
+    """Trust-region steps a self-paced Gamma teacher needs from ``shape`` to its target: each step
+    the largest move toward the target with KL(new || old) <= epsilon, until KL(current || target)
+    < target_kl (``builtins.curricula.self_paced``; the rate is fixed, only the shape moves). None
+    when the parameters are not a self-paced Gamma teacher's."""
+    from scipy.optimize import brentq
+    from scipy.special import digamma, gammaln
+
+    try:
+        target, epsilon, done_kl = (float(params["target_shape"]), float(params["epsilon"]),
+                                    float(params.get("target_kl", 0.01)))
+    except (KeyError, TypeError, ValueError):
+        return None
+
+    def kl(a: float, b: float) -> float:  # KL(Gamma(a, r) || Gamma(b, r)), the same rate r
+        return float((a - b) * digamma(a) - gammaln(a) + gammaln(b))
+
+    steps = 0
+    while kl(shape, target) >= done_kl and steps < 10_000:
+        old = shape
+        if kl(target, old) <= epsilon:
+            shape = target
+        else:
+            lo, hi = sorted((target, old))
+            shape = brentq(lambda x, old=old: kl(x, old) - epsilon, lo, hi)
+        steps += 1
+    return steps
+
+
+def curriculum_pace(ctx: ReportContext) -> list[str]:
+    """Per environment and algorithm with a self-paced Gamma teacher: the steps its seeds took of
+    the ones to the target, and the iterations reaching the target takes at that pace."""
+    data, lines = ctx.data, []
+    for env in data.environments():
+        for alg in data.algorithms():
+            taken, total, iterations = [], [], []
+            for t in data.done(env, alg):
+                params = t.config.get("curriculum_params") or {}
+                accepted = data.curve(t, "curriculum/accepted")
+                means = data.curve(t, "curriculum/mean")
+                if not accepted or not means or "initial_shape" not in params:
+                    continue
+                rate = float(params.get("rate", 1.0))
+                left = teacher_steps(means[-1].value * rate, params)
+                first = teacher_steps(float(params["initial_shape"]), params)
+                if left is None or first is None:
+                    continue
+                taken.append(first - left)
+                total.append(first)
+                iterations.append(max(p.iteration for p in accepted) + 1)
+            if not taken:
+                continue
+            done, steps, its = float(np.mean(taken)), float(np.mean(total)), float(np.mean(iterations))
+            if done <= 0:
+                lines.append(f"{env}, {alg}: the self-paced teacher took none of the {steps:.0f} "
+                             f"steps to its target in {its:.0f} iterations: how many it needs "
+                             "cannot be told from a teacher that has not moved.")
+                continue
+            lines.append(
+                f"{env}, {alg}: the self-paced teacher took {done:.3g} of the {steps:.0f} "
+                f"trust-region steps from its initial to its target distribution in {its:.0f} "
+                f"iterations (mean over {len(taken)} seeds); at that pace it reaches the target after "
+                f"about {its * steps / done:.0f} iterations (every remaining step taken at the trust "
+                "region's full size), and the comparison the paper makes is at the target.")
+    return lines
+
+
 def section(ctx: ReportContext) -> Section | None:
     data, c = ctx.data, ctx.config
     pairs = _pairs(ctx)
@@ -150,7 +219,7 @@ def section(ctx: ReportContext) -> Section | None:
         "for the suite's profile with that many seeds on this host (every trial of the profile, "
         "at its budget).", ("pair", "measure", "effect d", "seeds needed", "power", "cost"),
         tuple(rows), 2)
-    text = tuple(rising(ctx)) or (
+    text = (*rising(ctx), *curriculum_pace(ctx)) or (
         "Iterations: the store has no learning curves of the reference, so how far its return was "
         "from a plateau is not known.",)
     return Section("What a decisive run needs", text, (table,))

@@ -67,3 +67,26 @@ def test_the_section_prices_or_says_why_not_and_reads_the_curves():
     assert "still rising over the last 3 of its 9 iterations (+5 per iteration" in s.text[0]
     assert "needs more than 9 iterations" in s.text[0]
     assert "flat or falling" in section(_ctx(curve_slope=0.0)).text[0]
+
+
+def test_a_self_paced_teachers_pace_gives_the_iterations_to_its_target():
+    from qarl_bench.report.power import teacher_steps
+
+    params = {"initial_shape": 50.0, "target_shape": 1.0, "rate": 1000.0, "epsilon": 0.5,
+              "target_kl": 0.01, "xi": 10.0, "buffer_size": 30}
+    assert teacher_steps(50.0, params) == 13  # 50, 43.3, 37.1, 31.4, 26.1, ..., 1.9, 1
+    assert teacher_steps(1.0, params) == 0
+    ctx = _ctx(curve_slope=5.0)
+    data = ctx.data
+    for i, t in enumerate(list(data.trials)):
+        if t.algorithm != "qarl":
+            continue
+        data.trials[i] = TrialRecord(**{**t.__dict__, "config": {"curriculum_params": params}})
+        data.curves[t.id] += [CurvePoint(t.id, it, None, "curriculum/accepted", float(it // 3))
+                              for it in range(12)]
+        data.curves[t.id] += [CurvePoint(t.id, 11, None, "curriculum/mean", 26.13 / 1000)]
+    data.__post_init__()
+    text = " ".join(section(ctx).text)
+    assert ("the self-paced teacher took 4 of the 13 trust-region steps from its initial to its "
+            "target distribution in 12 iterations (mean over 4 seeds); at that pace it reaches the "
+            "target after about 39 iterations") in text
