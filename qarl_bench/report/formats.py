@@ -95,7 +95,9 @@ figure { margin: 1em 0 2em; } figure img { max-width: 100%; }
 figcaption { font-size: 0.86em; color: #444; max-width: 60em; }
 nav ul { columns: 2; }
 .warning { border: 2px solid #c60; background: #fff4e5; padding: 0.6em 1em; margin: 1em 0; }
+td.text { white-space: normal; min-width: 14em; max-width: 32em; }
 """
+LONG_CELL = 48  # characters: a cell of running text (a claim, a test, a command) wraps
 
 
 def _anchor(title: str) -> str:
@@ -105,8 +107,10 @@ def _anchor(title: str) -> str:
 def html_table(table: Table) -> str:
     e = html.escape
     head = "".join(f"<th>{e(c)}</th>" for c in table.columns)
-    body = "\n".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in row) + "</tr>"
-                     for row in table.rows)
+    def td(c: str) -> str:
+        return f'<td class="text">{e(c)}</td>' if len(c) > LONG_CELL else f"<td>{e(c)}</td>"
+
+    body = "\n".join("<tr>" + "".join(td(c) for c in row) + "</tr>" for row in table.rows)
     return (f'<table id="{e(table.key)}"><caption><b>{e(table.title)}.</b> {e(table.caption)}'
             f"</caption>\n<thead><tr>{head}</tr></thead>\n<tbody>\n{body}\n</tbody></table>")
 
