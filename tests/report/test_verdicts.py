@@ -87,3 +87,28 @@ def test_enough_seeds_decide_by_the_bootstrap_interval():
 def test_an_unknown_paper_task_count_is_not_guessed(tasks, words):
     ctx = context({"sac": [3.0, 4.0, 5.0, 6.0], "qarl": [1.0, 1.5, 2.0, 2.5]}, paper_tasks=tasks)
     assert words in nominal_claim(ctx).words
+
+
+def test_the_committed_repro_run_reads_as_the_readme_says(tmp_path):
+    """reports/mujoco-repro's results.csv and manifest, rebuilt into a store: the verdicts the README
+    quotes, each decided by the exact test at 4 against 4 seeds."""
+    from pathlib import Path
+
+    from qarl_bench.report.data import load
+    from qarl_bench.report.from_csv import rebuild
+    from qarl_bench.report.verdicts import claim_summary
+
+    committed = Path(__file__).resolve().parents[2] / "reports" / "mujoco-repro"
+    rebuild(committed, tmp_path / "mujoco-repro")
+    data = load([tmp_path / "mujoco-repro"])
+    ctx = ReportContext(data, ReportConfig(normalise="same-measure"), None, {})
+    found = verdicts(ctx)
+    assert claim_summary(found) == [
+        "QARL above SAC in nominal performance (+4.2% over 15 tasks): not reproduced at this budget.",
+        "QARL above SAC in robustness (+48.7% over 15 tasks): cannot tell on vs best response, "
+        "sweep CVaR(0.1), grid mean; not reproduced at this budget on sweep mean.",
+        "RARL below SAC in nominal performance: reproduced.",
+        "QARL above RARL in robustness: cannot tell."]
+    assert all("4 vs 4 seeds" in v.test for v in found)
+    assert "6.0% of the paper profile's env steps per trial, 1 of 16 tasks, 4 of 5 seeds" in \
+        found[0].words
