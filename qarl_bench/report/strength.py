@@ -61,15 +61,33 @@ def pushes(config: dict[str, Any]) -> list[Push] | None:
         env.close()
 
 
-def random_kinds(ctx: ReportContext) -> list[str]:
-    """Evaluation kinds that name a random adversary."""
-    kinds = {r.kind for rows in ctx.data.evaluations.values() for r in rows}
-    return sorted(k for k in kinds if "random" in k.lower())
+def random_series(ctx: ReportContext) -> list[tuple[str, str | None]]:
+    """(kind, parameter_1) of the evaluation rows against a random adversary: a kind that names one
+    (``random``, ``random:force``, ...) or a row whose parameter does (a threat kind's point
+    ``random``). The lookup is by name, so that it holds however a threat evaluation names them."""
+    found = set()
+    for rows in ctx.data.evaluations.values():
+        for r in rows:
+            named = [r.kind, r.parameter_1 or "", r.parameter_2 or ""]
+            if any("random" in str(x).lower() for x in named):
+                found.add((r.kind, r.parameter_1))
+    return sorted(found, key=lambda k: (k[0], k[1] or ""))
+
+
+def _label(series: tuple[str, str | None]) -> str:
+    kind, parameter = series
+    return kind if not parameter else f"{kind} {parameter}"
+
+
+def _score(ctx: ReportContext, trial, series: tuple[str, str | None]) -> float:
+    values = [r.return_mean for r in ctx.data.rows(trial, series[0]) if r.parameter_1 == series[1]]
+    return float(np.mean(values)) if values else float("nan")
 
 
 def strength_table(ctx: ReportContext) -> Table | None:
     data, ref = ctx.data, ctx.config.reference
-    kinds = random_kinds(ctx)
+    series = random_series(ctx)
+    kinds = [_label(k) for k in series]
     rows = []
     for env in data.environments():
         trial = next((t for t in data.trials if t.environment == env and t.config.get("environment")),
@@ -80,9 +98,9 @@ def strength_table(ctx: ReportContext) -> Table | None:
         bodies = "; ".join(f"{p.body} ({'/'.join(p.axes)}): {p.bound:g} N = {p.ratio:.2f} x its "
                            f"weight ({p.mass:.3g} kg)" for p in found)
         cells = []
-        for kind in kinds:
+        for one in series:
             done = data.done(env, ref)
-            values = [s for t in done if np.isfinite(s := data.point_score(t, kind))]
+            values = [s for t in done if np.isfinite(s := _score(ctx, t, one))]
             cells.append("–" if not values else
                          f"{np.mean(values):.1f} ({min(values):.1f} to {max(values):.1f}, n={len(values)})")
         nominal = [s for t in data.done(env, ref) if np.isfinite(s := data.point_score(t, "nominal"))]

@@ -51,3 +51,12 @@ def test_without_random_rows_the_bound_alone(cartpole_config):
     table = strength_table(_ctx(cartpole_config, {}))
     assert len(table.columns) == 3
     assert "no evaluation against a random adversary, so only the bound is shown" in table.caption
+
+
+def test_a_threat_evaluation_that_names_random_in_its_parameter_is_found(cartpole_config):
+    ctx = _ctx(cartpole_config, {})
+    for tid, rows in ctx.data.evaluations.items():
+        rows.append(EvalRecord(tid, "threat", 0, "random", None, None, None, (), 250.0, 0.0, 1))
+    ctx.data.__post_init__()
+    table = strength_table(ctx)
+    assert table.columns[-1] == "threat random" and table.rows[0][3].startswith("250.0 (")
