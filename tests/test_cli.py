@@ -145,7 +145,7 @@ def test_report_overrides_are_checked_and_applied(tmp_path):
     csv_only = qarl(tmp_path, "report", str(run), "--out", "c", "--formats", "csv")
     assert csv_only.returncode == 0 and "open" not in csv_only.stdout, csv_only.stdout
     md = (tmp_path / "r" / "index.md").read_text()
-    assert "Statistic over seeds: mean" in md and "Probability of improvement over qarl" in md
+    assert "Statistic over seeds: mean" in md and "Exact rank tests against qarl" in md  # 3 seeds
 
 
 def test_report_settings_of_a_suite_are_checked_at_validate(tmp_path):

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from qarl_bench.report.context import ReportContext, Section
+from qarl_bench.report.context import ReportContext, Section, Table
 
 PAPER_PROFILE = "paper"
 FAR_BELOW = 0.1  # a run with less than this fraction of the paper profile's env steps ranks nothing
@@ -106,6 +106,21 @@ def _code_lines(ctx: ReportContext) -> list[str]:
     return lines or ["Versions and commit: no manifest in the store (written before manifests)."]
 
 
+def _rebuilt_lines(ctx: ReportContext) -> list[str]:
+    """What a store rebuilt from a report's results.csv (``report.from_csv``) cannot say."""
+    lines = []
+    for name, meta in ctx.data.runs:
+        found = meta.get("rebuilt_from")
+        if isinstance(found, dict):
+            lines.append(
+                f"Run {name} is rebuilt from {found.get('results_csv', 'a results.csv')} and its "
+                "manifest.json (the run's own store is not at hand): every trial's status and "
+                "every evaluation point's mean return are as stored; per-episode returns, learning "
+                "curves, env steps, updates, wall and CPU time and start times are not in it, so "
+                "the tables and figures built on them are left out or marked –.")
+    return lines
+
+
 def _profile_budgets(manifest: dict[str, Any]) -> dict[str, Any]:
     found = manifest.get("profile_budgets")
     if isinstance(found, dict):
@@ -151,17 +166,148 @@ def budget_warnings(ctx: ReportContext) -> list[str]:
         out.append(
             f"Run {name} (profile {profile}) trains {ours / theirs:.1%} of the environment steps per "
             f"trial of the suite's paper profile ({budget_words(budget)}, against "
-            f"{budget_words(paper['budget'])}){seed_words}. Its numbers show the machinery and the "
-            "figures; they do not rank the algorithms and are not the paper's result.")
+            f"{budget_words(paper['budget'])}){seed_words}." + _evaluation_gap(ctx, manifest, trials)
+            + _weak_gap(ctx, trials) + " Its numbers show the machinery and the figures; they do "
+            "not rank the algorithms and are not the paper's result.")
     return out
+
+
+def _paper_entry(manifest: dict[str, Any], key: str) -> Any:
+    """One field of the paper profile's entry: as the manifest recorded it, else (older manifests)
+    read from the suite file when it is still there."""
+    paper = _profile_budgets(manifest).get(PAPER_PROFILE) or {}
+    if key in paper:
+        return paper[key]
+    suite_file = manifest.get("suite_file")
+    if suite_file and Path(suite_file).is_file():
+        from qarl_bench.run.manifest import profile_budgets
+
+        return (profile_budgets(Path(suite_file)).get(PAPER_PROFILE) or {}).get(key)
+    return None
+
+
+def _evaluation_gap(ctx: ReportContext, manifest: dict[str, Any], trials: list) -> str:
+    """' Its evaluation is reduced too: 3 episodes per point against 20, 5-point sweeps against
+    11.' where the run evaluates less than the paper profile ('' where not, or not known)."""
+    from qarl_bench.run.evaluation import EvaluationConfig
+
+    parts = []
+    stored = _common([t.config.get("evaluation") for t in trials
+                      if isinstance(t.config.get("evaluation"), dict)])
+    paper = _paper_entry(manifest, "evaluation")
+    if isinstance(stored, dict) and isinstance(paper, dict):
+        ours = stored.get("episodes", EvaluationConfig().episodes)
+        theirs = paper.get("episodes", EvaluationConfig().episodes)
+        if ours < theirs:
+            parts.append(f"{ours} episodes per point against {theirs}")
+    points = sorted({len(ctx.data.sweep(t, p)[0]) for t in trials if t.done
+                     for p in ctx.data.parameters(t.environment, "sweep")} - {0})
+    paper_points = _paper_entry(manifest, "sweep_points")
+    if points and paper_points and max(points) < min(paper_points):
+        words = lambda v: "/".join(map(str, v))  # noqa: E731
+        parts.append(f"{words(points)}-point sweeps against {words(paper_points)}")
+    return f" Its evaluation is reduced too: {', '.join(parts)}." if parts else ""
+
+
+def _weak_gap(ctx: ReportContext, trials: list) -> str:
+    """' In 6 of 12 seeds ...' when best responses scored above the nominal return."""
+    data = ctx.data
+    scored = [t for t in trials if t.done and data.rows(t, "best_response") and data.rows(t, "nominal")]
+    weak = [t for t in scored
+            if data.point_score(t, "best_response") > data.point_score(t, "nominal")]
+    if not weak:
+        return ""
+    return (f" In {len(weak)} of {len(scored)} seeds the best response scored above the nominal "
+            "return: a best response should be the worst case a protagonist meets, so at this "
+            "budget it is too weak to be one (evaluation.best_response.steps).")
+
+
+def _commit_words(commit: str | None) -> str:
+    commit = commit or "unknown"
+    return (f"{commit.removesuffix('-dirty')[:12]} (-dirty: uncommitted changes)"
+            if commit.endswith("-dirty") else commit[:12])
+
+
+def _by_invocation(trials: list, roles: dict[str, dict[str, list[int]]], role: str) -> str:
+    """'1: seeds 0 1; 2: seed 2' for one cell's trials and one role; '–' where none is recorded."""
+    seeds: dict[int, list[int]] = {}
+    for t in trials:
+        for inv in roles.get(t.id, {}).get(role, []):
+            seeds.setdefault(inv, []).append(t.seed)
+    if not seeds:
+        return "–"
+    return "; ".join(f"{inv}: seed{'s' if len(v) > 1 else ''} {' '.join(map(str, sorted(v)))}"
+                     for inv, v in sorted(seeds.items()))
+
+
+def provenance(ctx: ReportContext) -> tuple[list[str], list[Table]]:
+    """Per run: its invocations (commit, argv, versions, times, trials executed, outcome) and, per
+    cell, which invocation trained and which evaluated each seed; or what is known without them."""
+    from qarl_bench.report.data import INVOCATIONS, TRIAL_INVOCATIONS
+
+    text, tables = [], []
+    for name, meta in ctx.data.runs:
+        invocations = meta.get(INVOCATIONS) or []
+        roles = meta.get(TRIAL_INVOCATIONS) or {}
+        if not invocations:
+            manifest = meta.get("manifest") if isinstance(meta.get("manifest"), dict) else {}
+            count = manifest.get("runs")
+            text.append(
+                f"Run {name}: its store records no invocations (written before they were): the "
+                f"commit and argv above are its latest invocation's"
+                + (f", of {count}" if count else "") + "; which code trained or evaluated each "
+                "trial is not recorded.")
+            continue
+        rows = []
+        for inv in invocations:
+            versions = inv.get("versions") or {}
+            listed = ", ".join(f"{k} {v}" for k, v in sorted(versions.items())
+                               if v and k in ("qarl_bench", "torch", "mujoco", "dm_control"))
+            isa = ((inv.get("host") or {}).get("instruction_set") or {}).get("vector") or "–"
+            argv = inv.get("argv") or []
+            shown = " ".join(["qarl-bench", *argv[1:]]) if argv else "–"
+            rows.append((str(inv["id"]), inv.get("started") or "–", inv.get("finished") or "–",
+                         _commit_words(inv.get("git_commit")), shown, listed or "–", isa,
+                         str(inv.get("executed") if inv.get("executed") is not None else "–"),
+                         inv.get("outcome") or "killed (no end recorded)"))
+        tables.append(Table(
+            f"invocations-{name}", f"Invocations of run {name}",
+            "Every `run` command on the folder, in order: when it started and ended (UTC), the "
+            "commit of the code (-dirty: changed code; the tool's outputs do not count), the "
+            "command, the main versions, the CPU's vector instruction set, how many trials it "
+            "handed to a worker, and how it ended.",
+            ("invocation", "started", "ended", "commit", "command", "versions", "instruction set",
+             "trials executed", "outcome"), tuple(rows), 0))  # 0: every column wraps
+        cells = []
+        data = ctx.data
+        for env in data.environments():
+            for alg in data.algorithms():
+                trials = [t for t in data.trials if t.run == name and t.environment == env
+                          and t.algorithm == alg]
+                if trials:
+                    cells.append((env, alg, _by_invocation(trials, roles, "trained"),
+                                  _by_invocation(trials, roles, "evaluated")))
+        tables.append(Table(
+            f"provenance-{name}", f"Which invocation trained and evaluated each seed ({name})",
+            "Per cell, the invocations (numbers of the table above) that trained at least one "
+            "iteration of a seed (a resumed seed has several) and that stored its evaluation; – "
+            "where none is recorded.", ("environment", "algorithm", "trained by", "evaluated by"),
+            tuple(cells), 2))
+    return text, tables
 
 
 def about(ctx: ReportContext) -> Section:
     descriptions = sorted({str((m.get("resolved_suite") or {}).get("description") or "")
                            for _, m in _manifests(ctx)} - {""})
     text = [f"Suite: {d}." if not d.endswith(".") else f"Suite: {d}" for d in descriptions]
-    text += [_budget_line(ctx), _evaluation_line(ctx), *_code_lines(ctx)]
-    return Section("Setup", tuple(text), warnings=tuple(budget_warnings(ctx)))
+    from qarl_bench.report.strength import strength_table
+
+    known, tables = provenance(ctx)
+    strength = strength_table(ctx)
+    tables += [strength] if strength is not None else []
+    text += [_budget_line(ctx), _evaluation_line(ctx), *_code_lines(ctx), *known,
+             *_rebuilt_lines(ctx)]
+    return Section("Setup", tuple(text), tuple(tables), warnings=tuple(budget_warnings(ctx)))
 
 
 def seeds_per_cell(ctx: ReportContext) -> list[int]:

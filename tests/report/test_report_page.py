@@ -13,7 +13,6 @@ import subprocess
 import pytest
 
 from qarl_bench.report import ReportConfig, write_report
-from qarl_bench.report.document import TOO_FEW
 
 from .test_report_write import md_row, md_table
 
@@ -28,7 +27,8 @@ MANIFEST = {
         "default": {"seeds": 5, "budget": {"iterations": 200, "episodes_per_phase": 5,
                                            "horizon": 500}},
         "paper": {"seeds": 5, "budget": {"iterations": 200, "episodes_per_phase": 5,
-                                         "horizon": 500}},
+                                         "horizon": 500},
+                  "evaluation": {"episodes": 20}, "sweep_points": [11]},
         "quick": {"seeds": 3, "budget": {"iterations": 8, "episodes_per_phase": 2,
                                          "horizon": 500}}},
 }
@@ -64,6 +64,10 @@ def test_the_page_states_the_setup_and_warns_about_the_budget(quick_report):
     setup = md[md.index("## Setup"):md.index("## Overview")]
     assert "> **Warning.** Run mujoco-quick (profile quick) trains 1.6% of the environment steps" in setup
     assert "they do not rank the algorithms" in setup and "3 seeds instead of 5" in setup
+    # the evaluation is reduced too, and the weak best responses (2 qarl seeds) are named
+    assert "Its evaluation is reduced too: 3 episodes per point against 20, 2/3-point sweeps " \
+        "against 11." in setup
+    assert "In 2 of 6 seeds the best response scored above the nominal return" in setup
     assert "Suite: QARL paper study on the dm_control suite." in setup
     assert "8 iterations, 2 episodes per training phase, horizon 500 steps" in setup
     assert "measured per finished trial: 4,000 environment steps" in setup
@@ -71,6 +75,9 @@ def test_the_page_states_the_setup_and_warns_about_the_budget(quick_report):
     assert "best response: a fresh adversary trained 3,000 env steps" in setup
     assert "commit 0123456789abcdef with uncommitted changes (-dirty)" in setup
     assert "torch 2.13.0" in setup
+    assert ("its store records no invocations (written before they were): the commit and argv "
+            "above are its latest invocation's, of 2; which code trained or evaluated each trial "
+            "is not recorded.") in setup
     html = (quick_report / "index.html").read_text()
     assert '<div class="warning"><b>Warning.</b> Run mujoco-quick' in html
 
@@ -89,14 +96,35 @@ def test_no_warning_for_the_paper_profile(tmp_path, registry, make_store):
     assert "Warning" not in (tmp_path / "out" / "index.md").read_text()
 
 
-def test_three_seeds_say_too_few_for_an_interval(quick_report):
+def test_three_seeds_show_their_range_labelled_once_per_caption(quick_report):
     md = (quick_report / "index.md").read_text()
-    row = md_row(md_table(md, "Returns per environment and algorithm"), "walker-walk", "sac")
-    assert row[3] == f"210.0 ({TOO_FEW})"
-    rarl = md_row(md_table(md, "Returns per environment and algorithm"), "walker-walk", "rarl")
-    assert rarl[3] == f"185.0 ({TOO_FEW})"
+    results = md_table(md, "Returns per environment and algorithm")
+    # walker-walk sac: seeds 200, 210, 220 (their IQM is their mean); rarl: seeds 180 and 190
+    assert md_row(results, "walker-walk", "sac")[3] == "210.0 (200.0 to 220.0)"
+    assert md_row(results, "walker-walk", "rarl")[3] == "185.0 (180.0 to 190.0)"
     assert "[" not in " ".join(md_row(md_table(md, "Robustness sweeps"), "walker-walk", "friction",
                                       "qarl"))
+    start = md.index("**Returns per environment and algorithm.**")
+    caption = md[start:md.index("\n", start)]
+    assert caption.count("(a to b) is the range of the seeds' values") == 1
+    assert "not a confidence interval: below 6 seeds per environment" in caption
+    assert "75.0% at 3 seeds" in caption  # 1 - 2 / 2**3
+    assert "bootstrap confidence interval (" not in caption  # no cell of it has one
+    assert "too few seeds for an interval" not in md
+
+
+def test_three_seeds_compare_by_an_exact_rank_test(quick_report):
+    from scipy.stats import mannwhitneyu
+
+    md = (quick_report / "index.md").read_text()
+    table = md_table(md, "Exact rank tests against sac")
+    row = md_row(table, "qarl", "walker-walk", "nominal")
+    # qarl 240, 250, 260 against sac 200, 210, 220: every pair higher
+    p = mannwhitneyu([240, 250, 260], [200, 210, 220], method="exact").pvalue
+    assert row[3:7] == ["3 vs 3", "1.00", f"{p:.3f}", f"{p:.3f}"]
+    assert row[7] == "40.00 [20.00, 60.00] (90.0%)"  # 3 against 3 cannot reach 95%
+    assert md_row(table, "qarl", "all", "nominal")[3] == "6 vs 6"
+    assert "Probability of improvement over sac" not in md
 
 
 def test_iqm_equal_to_the_mean_is_said(quick_report):
@@ -113,7 +141,7 @@ def test_every_dash_is_explained(quick_report):
     assert "vs adversary: sac (no trained adversary to evaluate against)" in caption
     assert ("vs best response: rarl, sac (no best response trained (evaluation.best_response not "
             "set))") in caption
-    for title in ("Returns per environment and algorithm", "Probability of improvement over sac",
+    for title in ("Returns per environment and algorithm", "Exact rank tests against sac",
                   "Scores normalised to sac", "Trials"):
         start = md.index(f"**{title}.**")
         caption, table = md[start:md.index("\n", start)], md_table(md, title)
