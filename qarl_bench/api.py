@@ -13,16 +13,18 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Annotated, Any, Literal, Protocol
 
 import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
     PositiveFloat,
     PositiveInt,
     SerializerFunctionWrapHandler,
+    Tag,
     field_validator,
     model_serializer,
     model_validator,
@@ -81,6 +83,7 @@ class EnvSpec:
     adversary_axes: tuple[str, ...] = ()  # "body:axis" per adversary dimension, in action order
     adversary_bounds: tuple[float, ...] = ()  # the bound of each adversary dimension (N or N m)
     terminates_early: bool = False  # episodes may end before the horizon (e.g. quadruped upright <= 0)
+    adversary_kind: str | None = None  # the declared adversary's kind (force, action, ...); None: none
 
 
 class TwoPlayerEnv(abc.ABC):
@@ -130,8 +133,13 @@ Axis = Literal["x", "y", "z", "tx", "ty", "tz"]
 
 
 class AdversaryDecl(Params):
-    """Which bodies the adversary pushes, along which axes, and how hard."""
+    """The force adversary (``kind: force``, the default): which bodies it pushes, along which axes,
+    and how hard."""
 
+    kind: Literal["force"] = added_option(
+        "force", "the adversary kind: force (this), action, observation, or a plugin's (see "
+        "docs/threat-models.md)"
+    )
     bodies: dict[str, tuple[Axis, ...]] = Field(
         description="body name -> axes pushed at its centre of mass (x, y, z forces; tx, ty, tz torques)"
     )
@@ -141,6 +149,143 @@ class AdversaryDecl(Params):
 
     def bound_of(self, body: str) -> float:
         return self.bound if isinstance(self.bound, float | int) else self.bound[body]
+
+
+class ActionAdversaryDecl(Params):
+    """``kind: action``: the adversary acts in the protagonist's action space (Tessler et al. 2019).
+
+    noisy (NR-MDP): the executed action is ``(1 - alpha) * a_protagonist + alpha * a_adversary``;
+    probabilistic (PR-MDP): with probability ``alpha``, drawn per step from the environment's own
+    stream seeded by the episode seed, the adversary's action is executed instead.
+    """
+
+    kind: Literal["action"] = Field(description="the adversary kind")
+    mode: Literal["noisy", "probabilistic"] = Field(
+        "noisy", description="noisy: NR-MDP mixture; probabilistic: PR-MDP replacement"
+    )
+    alpha: float = Field(0.1, ge=0, le=1, description="the adversary's share (NR) or probability (PR)")
+
+    @property
+    def bound(self) -> float:
+        return self.alpha
+
+
+class ObservationAdversaryDecl(Params):
+    """``kind: observation``: a bounded perturbation added to what the protagonist sees (SA-MDP,
+    Zhang et al. 2020; trained as an RL player as ATLA, Zhang et al. 2021, does)."""
+
+    kind: Literal["observation"] = Field(description="the adversary kind")
+    bound: float = Field(0.05, ge=0, description="the largest perturbation of each perturbed "
+                         "dimension (in its own units, or in standard deviations with scale: std)")
+    dims: Literal["all"] | tuple[Annotated[int, Field(ge=0)], ...] = Field(
+        "all", description="all, or the indices of the perturbed observation dimensions"
+    )
+    scale: Literal["absolute", "std"] = Field(
+        "absolute", description="absolute: bound in the observation's units; std: bound times each "
+        "dimension's standard deviation over nominal rollouts (measured once per task)"
+    )
+
+    @field_validator("dims")
+    @classmethod
+    def _distinct_dims(cls, dims):
+        if dims != "all":
+            if not dims:
+                raise ValueError("dims lists at least one index (or all)")
+            if len(set(dims)) != len(dims):
+                raise ValueError(f"repeated index in dims {list(dims)}")
+        return dims
+
+
+class PluginAdversaryDecl(Params):
+    """A plugin's adversary kind: its own parameters, validated by its params model at resolve time."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
+    kind: str = Field(description="the registered adversary kind")
+
+
+BUILTIN_ADVERSARY_KINDS = ("force", "action", "observation")
+
+
+def _adversary_tag(value: Any) -> str:
+    kind = value.get("kind", "force") if isinstance(value, dict) else getattr(value, "kind", "force")
+    return kind if kind in BUILTIN_ADVERSARY_KINDS else "plugin"
+
+
+AnyAdversaryDecl = Annotated[
+    Annotated[AdversaryDecl, Tag("force")]
+    | Annotated[ActionAdversaryDecl, Tag("action")]
+    | Annotated[ObservationAdversaryDecl, Tag("observation")]
+    | Annotated[PluginAdversaryDecl, Tag("plugin")],
+    Discriminator(_adversary_tag),
+]
+"""An environment's adversary declaration, of any kind (``kind`` absent: force)."""
+
+
+@dataclass(frozen=True)
+class ThreatContext:
+    """What an adversary kind is told about the environment it plays in, when that is built.
+
+    ``model``/``data``: the MjModel and MjData; ``body_names[i]``: the name of body id i (0: the
+    world); ``measure_observation_std()``: each observation dimension's standard deviation over
+    nominal rollouts of this task (computed once per task and process, then cached).
+    """
+
+    model: Any
+    data: Any
+    body_names: tuple[str, ...]
+    obs_dim: int
+    protagonist_action_dim: int
+    measure_observation_std: Callable[[], np.ndarray]
+
+
+class Threat:
+    """How an adversary's action changes one control step: one instance per environment.
+
+    The adversary's action lies in [-1, 1]^``dim``; ``axes`` names each dimension and ``bounds`` gives
+    its bound (what an action of 1 means, in the kind's units). Every step the environment calls
+    ``before_step`` (it may write the simulator, e.g. forces, and returns the protagonist action the
+    simulator executes), steps the simulator, then ``observation`` (what the protagonist is shown).
+    ``adversary_action`` None means no adversary this step: the step must then be exactly the
+    adversary-free step. ``reset(seed)`` is called at every episode start, before the simulator's.
+    """
+
+    axes: tuple[str, ...] = ()
+    bounds: tuple[float, ...] = ()
+
+    @property
+    def dim(self) -> int:
+        return len(self.axes)
+
+    def reset(self, seed: int) -> None:
+        """A new episode (seeded): reseed the kind's own random streams."""
+
+    def before_step(self, protagonist_action: np.ndarray,
+                    adversary_action: np.ndarray | None) -> np.ndarray:
+        """The protagonist action (in [-1, 1]) the simulator executes this step."""
+        return protagonist_action
+
+    def observation(self, obs: np.ndarray, adversary_action: np.ndarray | None) -> np.ndarray:
+        """The observation the step returns, from the simulator's ``obs``."""
+        return obs
+
+
+@dataclass(frozen=True)
+class AdversaryKindComponent:
+    """An adversary kind (a threat model): ``build(params, ctx)`` makes one environment's Threat.
+
+    ``params`` is the kind's declaration model (it has a ``kind`` field); ``validate(params, ctx)``
+    returns (path inside ``adversary:``, message) problems that depend on the task (e.g. an index
+    out of range). ``scalable``: scaling the adversary's action by f in [0, 1] gives the same kind
+    at f times its bound (force and observation; not the action kinds' mixture), which the
+    force-budget curriculum needs.
+    """
+
+    name: str
+    description: str
+    params: type[Params]
+    build: Callable[[Any, ThreatContext], Threat]
+    validate: Callable[[Any, ThreatContext], list[tuple[tuple[str | int, ...], str]]] | None = None
+    scalable: bool = True
 
 
 MAX_POINTS = 1000
@@ -207,7 +352,7 @@ class EnvironmentDecl(Params):
     id: str = Field(description="the name trials, tables and figures use, e.g. 'cheetah-run'")
     component: str = Field(description="the environment component that builds it")
     task: str = Field(description="dm_control 'domain/task', gymnasium id, or the component's own")
-    adversary: AdversaryDecl | None = None
+    adversary: AnyAdversaryDecl | None = None
     robustness: dict[str, PerturbationDecl] = Field(default_factory=dict)
     horizon: PositiveInt | None = Field(None, description="control steps per episode (default: budget)")
     gamma: float = Field(0.99, gt=0, le=1, description="discount of the protagonist's return")
@@ -364,7 +509,9 @@ class Agent(abc.ABC):
 class Capabilities:
     """What an algorithm needs, checked at validate time."""
 
-    needs_adversary: bool = False  # trains against the environment's force adversary
+    needs_adversary: bool = False  # trains against the environment's adversary (of its kind)
+    adversary_kinds: tuple[str, ...] | None = None  # the kinds it trains against (None: any)
+    scalable_adversary: bool = False  # trains only against kinds whose action scales their bound
     uses_curriculum: bool = False  # accepts a curriculum
     curriculum_required: bool = False
     default_curriculum: str | None = None  # used when the suite names none

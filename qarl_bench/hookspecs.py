@@ -17,6 +17,11 @@ def register_algorithms(registry):
 
 
 @hookspec
+def register_adversary_kinds(registry):
+    """Add adversary kinds (threat models): ``registry.add_adversary_kind(AdversaryKindComponent(...))``."""
+
+
+@hookspec
 def register_environments(registry):
     """Add environment presets and backends: ``registry.add_environment(EnvironmentComponent(...))``."""
 

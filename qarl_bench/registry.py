@@ -26,6 +26,7 @@ import pluggy
 
 from qarl_bench import hookspecs
 from qarl_bench.api import (
+    AdversaryKindComponent,
     AlgorithmComponent,
     CurriculumComponent,
     EnvironmentComponent,
@@ -37,6 +38,7 @@ from qarl_bench.errors import UserError, did_you_mean
 
 BUILTINS = (
     "qarl_bench.builtins.random_agent",
+    "qarl_bench.builtins.adversaries",
     "qarl_bench.builtins.environments",
     "qarl_bench.builtins.sac",
     "qarl_bench.builtins.rarl",
@@ -52,7 +54,7 @@ BUILTINS = (
     "qarl_bench.builtins.executors",
 )
 ENTRY_POINT_GROUP = "qarl_bench"
-KINDS = ("algorithm", "environment", "curriculum", "metric", "reporter", "executor")
+KINDS = ("algorithm", "environment", "adversary", "curriculum", "metric", "reporter", "executor")
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,9 @@ class Registry:
 
     def add_environment(self, component: EnvironmentComponent) -> None:
         self._add("environment", component)
+
+    def add_adversary_kind(self, component: AdversaryKindComponent) -> None:
+        self._add("adversary", component)
 
     def add_curriculum(self, component: CurriculumComponent) -> None:
         self._add("curriculum", component)
@@ -265,6 +270,7 @@ def make_plugin_manager() -> tuple[pluggy.PluginManager, dict[int, str], list[Br
 
 
 HOOK_ORDER = (
+    "register_adversary_kinds",
     "register_environments",
     "register_curricula",
     "register_algorithms",
@@ -330,7 +336,7 @@ def describe(registry: Registry) -> dict[str, Any]:
         row: dict[str, Any] = {"kind": entry.kind, "name": entry.name, "source": entry.source,
                                "description": entry.description}
         component = entry.component
-        if entry.kind in ("algorithm", "curriculum"):
+        if entry.kind in ("algorithm", "curriculum", "adversary"):
             row["params"] = component.params.model_json_schema()
         if entry.kind == "algorithm":
             row["capabilities"] = dataclasses.asdict(component.capabilities)

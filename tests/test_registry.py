@@ -31,6 +31,16 @@ EVERY_HOOK = textwrap.dedent('''
             build=lambda decl, horizon: None))
 
 
+    class TKind(api.Params):
+        kind: str = "t-kind"
+
+
+    @hookimpl
+    def register_adversary_kinds(registry):
+        registry.add_adversary_kind(api.AdversaryKindComponent("t-kind", "test", TKind,
+                                                               build=lambda params, ctx: None))
+
+
     @hookimpl
     def register_curricula(registry):
         registry.add_curriculum(api.CurriculumComponent("t-curriculum", "test", api.NoParams,
@@ -67,7 +77,8 @@ def local_plugins(tmp_path, monkeypatch, **files):
 def test_every_hook_registers_from_a_local_plugin(tmp_path, monkeypatch):
     folder = local_plugins(tmp_path, monkeypatch, every=EVERY_HOOK)
     registry = build_registry()
-    kinds = {"algorithm": "t-algo", "environment": "t-env", "curriculum": "t-curriculum",
+    kinds = {"algorithm": "t-algo", "environment": "t-env", "adversary": "t-kind",
+             "curriculum": "t-curriculum",
              "metric": "t-metric", "reporter": "t-reporter", "executor": "t-executor"}
     sources = {e.name: e.source for e in registry.entries()}
     for kind, name in kinds.items():

@@ -66,7 +66,7 @@ def register_algorithms(registry):
         "to all of it",
         params=ForceCurriculumParams,
         build=build,
-        capabilities=Capabilities(needs_adversary=True, uses_curriculum=True,
+        capabilities=Capabilities(needs_adversary=True, scalable_adversary=True, uses_curriculum=True,
                                   default_curriculum="self-paced-gamma", seed_batching=True,
                                   phases_per_iteration=2,
                                   updates_per_env_step=ForceCurriculumParams().update_rate()),

@@ -10,15 +10,16 @@ import json
 from functools import cache
 
 import mujoco
+import numpy as np
 
-from qarl_bench.api import EnvironmentComponent, EnvironmentDecl, TwoPlayerEnv
+from qarl_bench.api import EnvironmentComponent, EnvironmentDecl, ThreatContext, TwoPlayerEnv
 from qarl_bench.envs import dm_control_env, gymnasium_env
 from qarl_bench.envs.dm_control_env import DmControlEnv
-from qarl_bench.envs.forces import adversary_problems
 from qarl_bench.envs.gymnasium_env import GymnasiumEnv
 from qarl_bench.envs.navigation import REWARD_SCALE, NavigationEnv
 from qarl_bench.envs.perturbation import body_names, perturbation_problems
 from qarl_bench.envs.presets import dm_control_presets, gymnasium_presets
+from qarl_bench.envs.threats import kind_component
 from qarl_bench.errors import did_you_mean
 
 Problems = list[tuple[tuple[str | int, ...], str]]
@@ -29,22 +30,35 @@ def _dm_class(task: str) -> type[DmControlEnv]:
 
 
 @cache
-def _dm_model(task: str) -> mujoco.MjModel:
-    return dm_control_env.load_suite_env(task).physics.model.ptr
+def _dm_model(task: str) -> tuple[mujoco.MjModel, int]:
+    """The task's model and its flat observation's size."""
+    env = dm_control_env.load_suite_env(task)
+    size = sum(int(np.prod(v.shape)) for v in env.observation_spec().values())
+    return env.physics.model.ptr, size
 
 
 @cache
-def _gym_model(env_id: str, options_json: str) -> mujoco.MjModel:
+def _gym_model(env_id: str, options_json: str) -> tuple[mujoco.MjModel, int]:
     env = gymnasium_env.make_unwrapped(env_id, json.loads(options_json))
-    model = env.model
+    model, size = env.model, int(np.prod(env.observation_space.shape))
     env.close()
-    return model
+    return model, size
 
 
-def _model_problems(decl: EnvironmentDecl, model: mujoco.MjModel, options: tuple[str, ...]) -> Problems:
+def _model_problems(decl: EnvironmentDecl, model: mujoco.MjModel, obs_dim: int,
+                    options: tuple[str, ...]) -> Problems:
     problems: Problems = []
     if decl.adversary is not None:
-        problems += adversary_problems(decl.adversary, body_names(model)[1:])
+        component = kind_component(decl.adversary.kind)
+        if component.validate is not None:
+            ctx = ThreatContext(model=model, data=None, body_names=tuple(body_names(model)),
+                                obs_dim=obs_dim, protagonist_action_dim=int(model.nu),
+                                measure_observation_std=lambda: np.ones(obs_dim))
+            params = decl.adversary
+            if not isinstance(params, component.params):
+                params = component.params.model_validate(params.model_dump(mode="json"))
+            problems += [(("adversary", *path), message)
+                         for path, message in component.validate(params, ctx)]
     return problems + perturbation_problems(model, decl.robustness, options)
 
 
@@ -71,7 +85,10 @@ def validate_dm_control(decl: EnvironmentDecl) -> Problems:
     if winds and not decl.options.get("wind"):
         problems += [(("robustness", n, "field"), "the wind option needs options.wind: true")
                      for n in winds]
-    return problems + _model_problems(decl, _dm_model(decl.task), cls.options)
+    if cls is NavigationEnv and decl.options.get("wind") and decl.adversary is not None \
+            and decl.adversary.kind != "force":
+        problems.append((("adversary", "kind"), "the wind is a force adversary: kind: force"))
+    return problems + _model_problems(decl, *_dm_model(decl.task), cls.options)
 
 
 def validate_gymnasium(decl: EnvironmentDecl) -> Problems:
@@ -79,10 +96,10 @@ def validate_gymnasium(decl: EnvironmentDecl) -> Problems:
     if problem:
         return [(("task",), problem)]
     try:
-        model = _gym_model(decl.task, json.dumps(decl.options, sort_keys=True))
+        model, obs_dim = _gym_model(decl.task, json.dumps(decl.options, sort_keys=True))
     except Exception as exc:  # gymnasium rejects bad options with assorted exception types
         return [(("options",), f"gymnasium {decl.task} rejects options {decl.options}: {exc}")]
-    return _model_problems(decl, model, GymnasiumEnv.options)
+    return _model_problems(decl, model, obs_dim, GymnasiumEnv.options)
 
 
 def dm_control_max_reward(decl: EnvironmentDecl) -> float | None:

@@ -59,6 +59,9 @@ class NavigationEnv(DmControlEnv):
         self._patch = tuple(float(x) for x in decl.options.get("wind_patch", WIND_PATCH))
         if self._wind and decl.adversary is None:
             raise UserError("options.wind needs an adversary: the bodies and axes the wind pushes")
+        if self._wind and decl.adversary.kind != "force":
+            raise UserError("options.wind needs a force adversary (kind: force), not "
+                            f"kind: {decl.adversary.kind}")
         self._wind_level = 0.0  # the "wind" robustness option, N in total
         if self._wind:
             axes = sorted({a for axes in decl.adversary.bodies.values() for a in axes})
@@ -74,20 +77,21 @@ class NavigationEnv(DmControlEnv):
             raise KeyError(f"{name!r} (the wind option needs options.wind: true)")
         self._wind_level = 0.0 if value is None else value
 
-    def _apply_adversary(self, adversary_action: np.ndarray | None) -> None:
+    def _apply_adversary(self, protagonist_action: np.ndarray,
+                         adversary_action: np.ndarray | None) -> np.ndarray:
         if not self._wind:
-            super()._apply_adversary(adversary_action)
-            return
+            return super()._apply_adversary(protagonist_action, adversary_action)
         forces = self.forces
         lo, hi = self._patch
         if not lo <= self.data.xpos[self._torso, 0] <= hi:
             self._xfrc_flat[forces.flat_index] = 0.0
-            return
+            return protagonist_action
         push = self._wind_level / forces.dim
         if adversary_action is not None:
             level = (float(np.clip(adversary_action[0], -1.0, 1.0)) + 1.0) / 2.0
             push = push + level * forces.scale
         self._xfrc_flat[forces.flat_index] = push
+        return protagonist_action
 
     def goal_distance(self) -> float:
         return goal_distance(self.physics)

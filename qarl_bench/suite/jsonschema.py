@@ -17,7 +17,7 @@ from typing import Any
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
-from qarl_bench.api import AdversaryDecl, PerturbationDecl
+from qarl_bench.api import ActionAdversaryDecl, AdversaryDecl, ObservationAdversaryDecl, PerturbationDecl
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.suite.schema import BudgetConfig, EnvironmentEntry, Suite
 
@@ -34,6 +34,7 @@ def build(registry: Registry) -> dict[str, Any]:
     algorithms = {n: registry.get("algorithm", n) for n in registry.names("algorithm")}
     curricula = {n: registry.get("curriculum", n) for n in registry.names("curriculum")}
     models: list[type[BaseModel]] = [Suite, BudgetConfig, EnvironmentEntry, AdversaryDecl,
+                                     ActionAdversaryDecl, ObservationAdversaryDecl,
                                      PerturbationDecl, EvaluationConfig, ReportConfig]
     for component in [*algorithms.values(), *curricula.values()]:
         if component.params not in models:
@@ -53,7 +54,10 @@ def build(registry: Registry) -> dict[str, Any]:
     defs["PerturbationOverride"] = override
     environment = copy.deepcopy(defs[name_of(EnvironmentEntry)])
     environment["properties"]["adversary"] = {
-        "anyOf": [_ref(name_of(AdversaryDecl)), {"const": False}, {"type": "null"}],
+        "anyOf": [_ref(name_of(AdversaryDecl)), _ref(name_of(ActionAdversaryDecl)),
+                  _ref(name_of(ObservationAdversaryDecl)),
+                  {"type": "object", "required": ["kind"], "description": "a plugin's adversary kind"},
+                  {"const": False}, {"type": "null"}],
         "description": environment["properties"]["adversary"].get("description", ""),
     }
     environment["properties"]["robustness"] = {

@@ -14,7 +14,7 @@ from typing import Any
 from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
-from qarl_bench.api import AdversaryDecl, PerturbationDecl
+from qarl_bench.api import ActionAdversaryDecl, AdversaryDecl, ObservationAdversaryDecl, PerturbationDecl
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.suite.schema import (
     AlgorithmEntry,
@@ -100,7 +100,9 @@ def render(registry: Registry) -> str:
     sections: list[tuple[str, type[BaseModel]]] = [
         ("Top level", Suite), ("budget", BudgetConfig), ("environments: entry", EnvironmentEntry),
         ("environments: entry: curriculum", EnvironmentCurriculum),
-        ("adversary", AdversaryDecl), ("robustness: entry", PerturbationDecl),
+        ("adversary", AdversaryDecl), ("adversary (kind: action)", ActionAdversaryDecl),
+        ("adversary (kind: observation)", ObservationAdversaryDecl),
+        ("robustness: entry", PerturbationDecl),
         ("algorithms: entry", AlgorithmEntry), ("curriculum", CurriculumEntry),
         ("evaluation", EvaluationConfig), ("evaluation.best_response", BestResponseConfig),
         ("report", ReportConfig),

@@ -24,7 +24,13 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from qarl_bench.api import AlgorithmComponent, CurriculumComponent, EnvironmentComponent, EnvironmentDecl
+from qarl_bench.api import (
+    BUILTIN_ADVERSARY_KINDS,
+    AlgorithmComponent,
+    CurriculumComponent,
+    EnvironmentComponent,
+    EnvironmentDecl,
+)
 from qarl_bench.errors import Problem, SuiteError, UserError, did_you_mean
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.suite.checks import algorithm_problems
@@ -69,6 +75,9 @@ def _walk(data: Any, loc: tuple) -> tuple[Loc, Any, bool]:
         if in_dict or in_list:
             path.append(part)
             node = node[part]
+        elif isinstance(node, dict) and part in BUILTIN_ADVERSARY_KINDS + ("plugin",) \
+                and part in (node.get("kind", "force"), "plugin"):
+            continue  # the tag of a kind-discriminated union (an adversary's kind)
         elif isinstance(node, dict) and isinstance(part, str) and not part.startswith(
             ("function-", "list[", "dict[", "tuple[", "literal[")
         ) and part not in ("str", "int", "float", "bool", "none", "is-instance"):
@@ -236,6 +245,24 @@ def merge_environment(component: EnvironmentComponent, entry: EnvironmentEntry, 
     return merged
 
 
+def adversary_kind_known(scope: Scope, adversary: Any, path: Loc) -> bool:
+    """False (after a located error) when ``adversary`` names an unregistered kind or does not fit
+    its plugin kind's params model; the built-in kinds are checked by EnvironmentDecl itself."""
+    if not isinstance(adversary, dict) or "kind" not in adversary:
+        return True
+    kind = adversary["kind"]
+    known = scope.registry.names("adversary")
+    component = scope.registry.find("adversary", kind) if isinstance(kind, str) else None
+    if component is None:
+        scope.fail(path + ("adversary", "kind"),
+                   f"unknown adversary kind {kind!r}{did_you_mean(str(kind), known)}; known: "
+                   + ", ".join(known) + scope.registry.missing("adversary", str(kind)))
+        return False
+    if kind in BUILTIN_ADVERSARY_KINDS:
+        return True
+    return scope.validate(component.params, adversary, path + ("adversary",)) is not None
+
+
 def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl | None:
     path: Loc = ("environments", index)
     data = {"preset": raw} if isinstance(raw, str) else raw
@@ -256,7 +283,10 @@ def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl |
                           f"; see `qarl-bench plugins` for the {len(known)} registered"
                           f"{scope.registry.missing('environment', name)}")
         return None
-    decl = scope.validate(EnvironmentDecl, merge_environment(component, entry, data, task), path)
+    merged = merge_environment(component, entry, data, task)
+    if not adversary_kind_known(scope, merged.get("adversary"), path):
+        return None
+    decl = scope.validate(EnvironmentDecl, merged, path)
     if decl is not None:
         if entry.curriculum is not None:
             scope.task_curricula[decl.id] = (entry.curriculum, path + ("curriculum",))
@@ -505,6 +535,11 @@ def _pairs(scope: Scope, envs: list[EnvironmentDecl], algos: list[AlgorithmVaria
                 scope.fail(algo.path, f"algorithm {algo.name!r} needs an adversary, but "
                                       f"environment {env.id!r} declares none (adversary:)")
                 continue
+            refused = adversary_refusal(scope, algo.component, env)
+            if refused:
+                scope.fail(algo.path, f"algorithm {algo.name!r} cannot train against environment "
+                                      f"{env.id!r}'s adversary: {refused}")
+                continue
             pair_problems = algorithm_problems(algo.component, algo.params, env)
             for sub, message in pair_problems:
                 where = algo.path + ("params", *sub)
@@ -513,6 +548,25 @@ def _pairs(scope: Scope, envs: list[EnvironmentDecl], algos: list[AlgorithmVaria
                 continue
             pairs.append((env, algo))
     return pairs
+
+
+def adversary_refusal(scope: Scope, component: AlgorithmComponent, env: EnvironmentDecl) -> str:
+    """Why an algorithm that trains against the environment's adversary cannot train against its
+    kind ('' when it can)."""
+    caps = component.capabilities
+    if not caps.needs_adversary or env.adversary is None:
+        return ""
+    kind = env.adversary.kind
+    if caps.adversary_kinds is not None and kind not in caps.adversary_kinds:
+        return f"kind {kind!r} is not one of its kinds ({', '.join(caps.adversary_kinds)})"
+    if caps.scalable_adversary:
+        kind_component = scope.registry.find("adversary", kind)
+        if kind_component is not None and not kind_component.scalable:
+            scalable = [n for n in scope.registry.names("adversary")
+                        if scope.registry.get("adversary", n).scalable]
+            return (f"its curriculum scales the adversary's bound, which kind {kind!r} has not "
+                    f"(kinds it trains against: {', '.join(scalable)})")
+    return ""
 
 
 def return_bound(scope: Scope, env: EnvironmentDecl, budget: dict) -> float | None:

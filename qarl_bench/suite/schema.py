@@ -138,7 +138,9 @@ class EnvironmentEntry(Params):
     task: str | None = Field(None, description="the component's task (with component:)")
     id: str | None = Field(None, description="the name tables use (default: from the preset/task)")
     adversary: dict[str, Any] | None | Literal[False] = Field(
-        None, description="{bodies: {body: [axes]}, bound: N}; false removes a preset's adversary"
+        None, description="the adversary: {bodies: {body: [axes]}, bound: N} (kind: force, the default), "
+        "{kind: action, mode: noisy|probabilistic, alpha: A}, {kind: observation, bound: B, dims: "
+        "all|[i...], scale: absolute|std} or a plugin kind's; false removes a preset's adversary"
     )
     robustness: dict[str, Any] | None = Field(None, description="name -> perturbation declaration")
     horizon: PositiveInt | None = Field(
