@@ -15,20 +15,35 @@ import numpy as np
 
 from qarl_bench.api import Agent, EnvFactory, EnvironmentDecl, Policy, TwoPlayerEnv
 from qarl_bench.run.rollout import run_episodes
-from qarl_bench.suite.points import Point, count_points, env_steps, grid_parameters, plan_points
+from qarl_bench.suite.points import (
+    Point,
+    count_points,
+    env_steps,
+    grid_parameters,
+    plan_points,
+    threat_best_response,
+)
 from qarl_bench.suite.schema import BestResponseConfig, EvaluationConfig
+from qarl_bench.suite.threats import threat_label
 
 # The block's model and its points live in qarl_bench.suite (validate needs them); still importable here.
 __all__ = [
-    "KINDS", "BestResponseConfig", "EvalRow", "EvaluationConfig", "Point", "count_points", "env_steps",
+    "KINDS", "SEED_STREAMS", "THREAT_KINDS", "UniformAdversaryEnv",
+    "BestResponseConfig", "EvalRow", "EvaluationConfig", "Point", "count_points", "env_steps",
     "episode_seeds", "evaluate", "grid_parameters", "plan_points",
 ]
 
-KINDS = ("nominal", "adversary", "sweep", "grid", "best_response")
+KINDS = ("nominal", "adversary", "sweep", "grid", "best_response", "threat_random",
+         "threat_best_response")
 """Evaluation kinds, in the order they run and are reported."""
 
-# "curve" is not an evaluation kind: it names the learning-curve episodes, seeded the same way.
-_SEED_STREAMS = {name: i for i, name in enumerate((*KINDS, "curve"))}
+SEED_STREAMS = {
+    "nominal": 0, "adversary": 1, "sweep": 2, "grid": 3, "best_response": 4,
+    "curve": 5,  # not an evaluation kind: the learning-curve episodes, seeded the same way
+    "threat_random": 16, "threat_best_response": 17,
+}
+"""Each kind's episode-seed stream: fixed numbers, never positions in a list (0-5 are the positions
+the first kinds had in KINDS, so stored episodes keep their seeds); a new kind takes a new number."""
 
 
 @dataclass(frozen=True)
@@ -57,9 +72,46 @@ class EvalRow:
         return float(np.std(self.returns))
 
 
-def _row(point: Point, returns: Sequence[float]) -> EvalRow:
+def _row(point: Point, returns: Sequence[float], cfg: EvaluationConfig | None = None) -> EvalRow:
     (p1, v1), (p2, v2) = (list(point.perturbation) + [(None, None)] * 2)[:2]
+    if point.kind in THREAT_KINDS and cfg is not None:  # which threat: its label and index
+        p1, v1 = threat_label(cfg.threats[point.point]), float(point.point)
     return EvalRow(point.kind, point.point, p1, v1, p2, v2, tuple(float(r) for r in returns))
+
+
+THREAT_KINDS = ("threat_random", "threat_best_response")
+
+
+class UniformAdversaryEnv(TwoPlayerEnv):
+    """An environment whose adversary acts uniformly at random in [-1, 1] each step (whatever it is
+    handed): the "random adversary at the bound" of ``evaluation.threats``. Its draws come from a
+    stream seeded by each episode's seed, so they do not depend on the batch or on other episodes."""
+
+    STREAM = 0x524E44  # "RND"
+
+    def __init__(self, env: TwoPlayerEnv):
+        self.env, self.spec = env, env.spec
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, seed: int) -> np.ndarray:
+        self._rng = np.random.default_rng([int(seed), self.STREAM])
+        return self.env.reset(seed)
+
+    def step(self, protagonist_action, adversary_action):
+        draw = self._rng.uniform(-1.0, 1.0, self.spec.adversary_action_dim)
+        return self.env.step(protagonist_action, draw)
+
+    def perturb(self, values) -> None:
+        self.env.perturb(values)
+
+    def restore(self) -> None:
+        self.env.restore()
+
+    def body_names(self) -> list[str]:
+        return self.env.body_names()
+
+    def close(self) -> None:
+        self.env.close()
 
 
 TrainBestResponse = Callable[[Agent, EnvFactory, BestResponseConfig], Policy]
@@ -71,9 +123,9 @@ def episode_seeds(cfg: EvaluationConfig, kind: str, point: int, n_episodes: int)
     Depends only on (cfg.seed, kind, point): the same for every seed of a group and every algorithm.
     ``kind`` may also be "curve" (``point`` = the iteration) for the learning-curve episodes.
     """
-    if kind not in _SEED_STREAMS:
+    if kind not in SEED_STREAMS:
         raise ValueError(f"unknown evaluation kind {kind!r}")
-    sequence = np.random.SeedSequence([cfg.seed, _SEED_STREAMS[kind], point])
+    sequence = np.random.SeedSequence([cfg.seed, SEED_STREAMS[kind], point])
     return (sequence.generate_state(n_episodes, np.uint32) >> 1).astype(np.int64)
 
 
@@ -107,13 +159,15 @@ def evaluate(
     skip: frozenset[tuple[str, int]] | set[tuple[str, int]] = frozenset(),
     train_best_response: TrainBestResponse | None = None,
     on_points: Callable[[int], None] | None = None,
+    threat_envs: Sequence[EnvFactory] = (),
 ) -> Iterator[tuple[int, EvalRow]]:
     """Evaluate the K seeds of one trial group; yields (seed index, row) as each point finishes.
 
     Points whose (kind, point) is in ``skip`` are not played (they were stored before a resume). The
     best-response point runs only when ``cfg.best_response`` is set and ``train_best_response`` is
     given; its adversary is trained only when that point is not skipped. ``on_points(n)`` is told
-    how many points will be played, before the first (for progress).
+    how many points will be played, before the first (for progress). ``threat_envs[i]`` makes the
+    environment with ``cfg.threats[i]``'s adversary (the threat points run only when given).
     """
     adversary = agent.adversary()
     points = [
@@ -121,6 +175,9 @@ def evaluate(
         for p in plan_points(decl, cfg, has_adversary=adversary is not None)
         if (p.kind, p.point) not in skip
         and (p.kind != "best_response" or train_best_response is not None)
+        and (p.kind != "threat_random" or len(threat_envs) == len(cfg.threats))
+        and (p.kind != "threat_best_response"
+             or (train_best_response is not None and len(threat_envs) == len(cfg.threats)))
     ]
     if on_points is not None:
         on_points(len(points))
@@ -136,9 +193,23 @@ def evaluate(
             elif point.kind == "best_response":
                 assert train_best_response is not None and cfg.best_response is not None
                 opponent = train_best_response(agent, make_env, cfg.best_response)
-            returns = _play(envs, protagonist, opponent, point, cfg)
+            if point.kind in THREAT_KINDS:
+                factory = threat_envs[point.point]
+                played = [factory() for _ in range(k)]
+                try:
+                    if point.kind == "threat_random":
+                        played = [UniformAdversaryEnv(env) for env in played]
+                    else:
+                        assert train_best_response is not None
+                        opponent = train_best_response(agent, factory, threat_best_response(cfg))
+                    returns = _play(played, protagonist, opponent, point, cfg)
+                finally:
+                    for env in played:
+                        env.close()
+            else:
+                returns = _play(envs, protagonist, opponent, point, cfg)
             for i in range(k):
-                yield i, _row(point, returns[i])
+                yield i, _row(point, returns[i], cfg)
     finally:
         for env in envs:
             env.close()

@@ -348,7 +348,8 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         planned = [0]
         rows = evaluation.evaluate(agent, make_env, first.environment, cfg, k, skip=skip,
                                    train_best_response=trainer,
-                                   on_points=lambda n: planned.__setitem__(0, n))
+                                   on_points=lambda n: planned.__setitem__(0, n),
+                                   threat_envs=threat_factories(trials, cfg, job.registry, log))
         for done, (index, row) in enumerate(rows, start=1):
             emit(("eval", trials[index].id, row))
             evaluated[index].add((row.kind, row.point))
@@ -362,6 +363,31 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     cost = {"wall_s": wall_offset + time.perf_counter() - t0,
             "cpu_s": cpu_offset + time.process_time() - cpu0}
     return GroupResult(True, None, [{**c, **cost} for c in agent.counters()], rows=rows)
+
+
+def threat_factories(trials: list[Trial], cfg, registry: Registry | None = None,
+                     log: logging.Logger | None = None) -> list:
+    """One environment factory per ``evaluation.threats`` entry: the group's environment with that
+    entry's adversary (resolved at validate, so each is a whole declaration)."""
+    from qarl_bench.suite.threats import threat_environment
+
+    registry = registry or default_registry()
+    first = trials[0]
+    decl = first.environment
+    component = registry.get("environment", decl.component)
+    horizon = decl.horizon or first.budget["horizon"]
+    factories = []
+    for entry in cfg.threats:
+        threat = threat_environment(entry, decl)
+        factories.append(partial(component.build, threat, horizon))
+        if log is not None and getattr(threat.adversary, "scale", None) == "std":
+            probe = factories[-1]()
+            std = getattr(getattr(probe, "threat", None), "std", None)
+            probe.close()
+            if std is not None:
+                log.info("observation adversary of %s: per-dimension std over nominal rollouts %s",
+                         decl.id, [round(float(x), 6) for x in std])
+    return factories
 
 
 def _best_response_trainer(trials: list[Trial], cfg):

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from qarl_bench.api import EnvironmentDecl
 from qarl_bench.errors import UserError
-from qarl_bench.suite.schema import EvaluationConfig
+from qarl_bench.suite.schema import BestResponseConfig, EvaluationConfig
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,16 @@ def plan_points(
         ]
     if cfg.best_response is not None:
         points.append(Point("best_response", 0))
+    for i in range(len(cfg.threats)):
+        points.append(Point("threat_random", i))
+    for i in range(len(cfg.threats)):
+        points.append(Point("threat_best_response", i))
     return points
+
+
+def threat_best_response(cfg: EvaluationConfig) -> BestResponseConfig:
+    """The best-response settings of ``evaluation.threats`` (the block's, else its defaults)."""
+    return cfg.best_response if cfg.best_response is not None else BestResponseConfig()
 
 
 def count_points(
@@ -86,4 +95,5 @@ def env_steps(
 ) -> int:
     """Upper bound of environment steps of one trial's evaluation (best-response training included)."""
     steps = count_points(decl, cfg, has_adversary) * cfg.episodes * horizon
+    steps += len(cfg.threats) * threat_best_response(cfg).steps
     return steps + (cfg.best_response.steps if cfg.best_response is not None else 0)

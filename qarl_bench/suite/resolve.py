@@ -54,6 +54,7 @@ from qarl_bench.suite.schema import (
     environment_id,
     name_problem,
 )
+from qarl_bench.suite.threats import threat_environment, threat_kind
 
 Loc = tuple[str | int, ...]
 M = TypeVar("M", bound=BaseModel)
@@ -172,6 +173,8 @@ class Scope:
     known_seeds: tuple[int, ...] = ()
     task_curricula: dict[str, tuple[Any, Loc]] = field(default_factory=dict)
     max_rewards: dict[str, float | None] = field(default_factory=dict)
+    threats: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # env id -> resolved
+    components: dict[str, EnvironmentComponent] = field(default_factory=dict)  # env id -> its own
     problems: list[Problem] = field(default_factory=list)
     warnings: list[Problem] = field(default_factory=list)
 
@@ -288,6 +291,7 @@ def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl |
         return None
     decl = scope.validate(EnvironmentDecl, merged, path)
     if decl is not None:
+        scope.components[decl.id] = component
         if entry.curriculum is not None:
             scope.task_curricula[decl.id] = (entry.curriculum, path + ("curriculum",))
         bound = component.max_reward_per_step
@@ -628,6 +632,9 @@ def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[Environme
             eval_steps[env.id, adversary] = env_steps(env, evaluation, env.horizon or budget["horizon"],
                                                       adversary)
         cost = estimate(algo.component, algo.params, budget, env, eval_steps[env.id, adversary])
+        env_cfg = cfg
+        if evaluation.threats:  # each entry resolved for this environment (force: its bodies)
+            env_cfg = {**cfg, "threats": scope.threats[env.id]}
         cparams = task_curriculum(scope, env, algo, budget)
         if cparams is None:
             continue
@@ -640,9 +647,45 @@ def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[Environme
                 curriculum_label=algo.curriculum.label,
                 curriculum_params=cparams, seed=seed, budget=budget,
                 precision=suite.precision, device=suite.device, seed_batch=suite.seed_batch,
-                evaluation=cfg, report=report, timeout=suite.budget.timeout, estimate=cost,
+                evaluation=env_cfg, report=report, timeout=suite.budget.timeout, estimate=cost,
             ))
     return trials
+
+
+def check_threats(scope: Scope, envs: list[EnvironmentDecl], evaluation: EvaluationConfig) -> bool:
+    """Resolve ``evaluation.threats`` for every environment (into ``scope.threats``): each entry's
+    kind is registered and its declaration fits the task (validated as the environment's own)."""
+    ok = True
+    known = scope.registry.names("adversary")
+    for i, entry in enumerate(evaluation.threats):
+        kind = threat_kind(entry)
+        if kind not in known:
+            scope.fail(("evaluation", "threats", i), f"unknown adversary kind {kind!r}"
+                       f"{did_you_mean(kind, known)}; known: {', '.join(known)}")
+            ok = False
+    if not ok:
+        return False
+    for env in envs:
+        component = scope.components.get(env.id)
+        resolved = []
+        for i, entry in enumerate(evaluation.threats):
+            where: Loc = ("evaluation", "threats", i)
+            try:
+                decl = threat_environment(entry, env, component.defaults if component else None)
+            except ValueError as exc:
+                scope.fail(where, f"for environment {env.id!r}: {exc}")
+                ok = False
+                continue
+            problems = component.validate(decl) if component and component.validate else []
+            for sub, message in problems:
+                if sub[:1] == ("adversary",):
+                    scope.fail(where, f"for environment {env.id!r}: {'.'.join(map(str, sub[1:]))}: "
+                                      f"{message}")
+                    ok = False
+            resolved.append({"kind": threat_kind(entry),
+                             **decl.adversary.model_dump(mode="json")})
+        scope.threats[env.id] = resolved
+    return ok
 
 
 def check_grids(scope: Scope, envs: list[EnvironmentDecl], evaluation: EvaluationConfig) -> bool:
@@ -737,7 +780,8 @@ def resolve_document(doc: Located, profile: str | None, registry: Registry,
     check_filters(scope, suite, ids, labels)
     pairs = _pairs(scope, envs, algos)
     trials: list[Trial] = []
-    if evaluation is not None and report is not None and check_grids(scope, envs, evaluation):
+    if evaluation is not None and report is not None and check_grids(scope, envs, evaluation) \
+            and check_threats(scope, envs, evaluation):
         trials = expand(scope, profile, suite, pairs, evaluation, report.model_dump(mode="json"))
     if scope.problems:
         raise SuiteError(scope.problems)

@@ -220,6 +220,23 @@ class EvaluationConfig(Params):
     curve_episodes: PositiveInt = Field(
         2, le=1000, description="learning-curve episodes per iteration, each vs the adversary and nominal"
     )
+    threats: tuple[str | dict[str, Any], ...] = added_option(
+        (), "adversary kinds every trained protagonist is also evaluated against, each with a "
+        "uniformly random adversary at the bound and a best response trained for "
+        "best_response.steps (default block when unset): a kind's name (its default parameters; "
+        "force: the environment's own force adversary, or its preset's) or a whole adversary "
+        "declaration, e.g. [force, {kind: action, mode: noisy, alpha: 0.1}, observation]; one "
+        "entry per kind (docs/threat-models.md)"
+    )
+
+    @field_validator("threats")
+    @classmethod
+    def _one_per_kind(cls, threats):
+        kinds = [t if isinstance(t, str) else t.get("kind", "force") for t in threats]
+        repeated = sorted({k for k in kinds if kinds.count(k) > 1})
+        if repeated:
+            raise ValueError(f"one entry per adversary kind; repeated: {', '.join(map(str, repeated))}")
+        return threats
 
     @field_validator("grid")
     @classmethod
