@@ -409,5 +409,9 @@ def missing(ctx: ReportContext) -> Section:
 
 
 def sections(ctx: ReportContext) -> list[Section]:
-    return [about(ctx), overview(ctx), results(ctx), robustness(ctx), comparison(ctx), training(ctx),
+    from qarl_bench.report.threats import threats_section
+
+    threats = threats_section(ctx)  # only where the run evaluated evaluation.threats
+    return [about(ctx), overview(ctx), results(ctx), robustness(ctx),
+            *([threats] if threats is not None else []), comparison(ctx), training(ctx),
             missing(ctx)]

@@ -434,5 +434,11 @@ def aggregate_plot(ctx: ReportContext) -> list[Figure]:
 
 def all_figures(ctx: ReportContext) -> dict[str, list[Figure]]:
     with matplotlib.rc_context(STYLE):
-        return {"curves": curves(ctx), "curriculum": curriculum(ctx), "sweeps": sweeps(ctx),
-                "grids": grids(ctx), "aggregate": aggregate_plot(ctx)}
+        from qarl_bench.report.threats import threats_figure
+
+        figures = {"curves": curves(ctx), "curriculum": curriculum(ctx), "sweeps": sweeps(ctx),
+                   "grids": grids(ctx), "aggregate": aggregate_plot(ctx)}
+        threats = threats_figure(ctx)
+        if threats:  # only where the run evaluated evaluation.threats
+            figures["threats"] = threats
+        return figures
