@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 _API = (
+    "ActionAdversaryDecl", "AdversaryKindComponent", "ObservationAdversaryDecl", "Threat",
+    "ThreatContext",
     "Agent", "AgentContext", "AlgorithmComponent", "Axis", "AdversaryDecl", "Budget", "Capabilities",
     "Curriculum", "CurriculumComponent", "CurriculumContext", "EnvFactory", "EnvSpec",
     "EnvironmentComponent", "EnvironmentDecl", "ExecutorComponent", "MetricComponent", "NoParams",
@@ -53,7 +55,9 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # pragma: no cover - for editors and type checkers
     from qarl_bench.api import (  # noqa: F401
+        ActionAdversaryDecl,
         AdversaryDecl,
+        AdversaryKindComponent,
         Agent,
         AgentContext,
         AlgorithmComponent,
@@ -70,11 +74,14 @@ if TYPE_CHECKING:  # pragma: no cover - for editors and type checkers
         ExecutorComponent,
         MetricComponent,
         NoParams,
+        ObservationAdversaryDecl,
         Params,
         PerturbationDecl,
         Policy,
         Problems,
         ReporterComponent,
+        Threat,
+        ThreatContext,
         TwoPlayerEnv,
         added_option,
     )

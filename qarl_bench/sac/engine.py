@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import torch
@@ -28,12 +28,38 @@ import torch
 from qarl_bench.api import TwoPlayerEnv
 from qarl_bench.sac.learner import SAC
 
-ActionTransform = Callable[
-    [torch.Tensor, torch.Tensor, torch.Tensor | None, np.ndarray],
-    tuple[torch.Tensor, torch.Tensor | None],
-]
-"""(augmented obs (K, O), protagonist action (K, A), adversary action (K, B) or None, episode
-slot (K,)) -> the actions the environments execute; stored actions stay the players' own."""
+
+class ActionTransform(Protocol):
+    """What an algorithm passes as ``run_phase(..., transform=...)`` to change executed actions.
+
+    When: once per environment step of a training phase that was given it (``SACFamilyAgent.phase``
+    passes it through), after both players have chosen their actions and before the K environments
+    step. Never in evaluation: the learning curve, the final evaluation, the best response and
+    ``render`` play the host's ``Policy`` objects through ``run_episodes``, which knows no transform
+    (an algorithm whose evaluated behaviour includes it must build that into its ``protagonist()``).
+
+    Arguments: ``obs`` (K, O) float32 on the players' device, the observation both players acted on
+    (O = obs_dim, plus 1 where the phase appends per-episode ``values``); ``protagonist_action``
+    (K, A) and ``adversary_action`` (K, B) or None (a phase without adversary), the players' actions
+    in [-1, 1] (uniform warm-up actions where the learner is warming up), tensors on the device;
+    ``slot`` (K,) int64 numpy, each environment's episode index within the phase (the column of its
+    per-episode ``values``/``adversary_scale``).
+
+    Returns ``(executed protagonist action (K, A), executed adversary action (K, B) or None)``,
+    tensors on the device. The executed adversary action is then multiplied by ``adversary_scale``
+    and handed to ``TwoPlayerEnv.step``, where the environment's adversary kind applies it (a force,
+    an NR-/PR-MDP action, an observation perturbation: docs/threat-models.md). The learner's stored
+    action stays the one it chose unless ``store_executed=True``. Return new tensors; the inputs are
+    the players' own and must not be modified in place.
+    """
+
+    def __call__(
+        self,
+        obs: torch.Tensor,
+        protagonist_action: torch.Tensor,
+        adversary_action: torch.Tensor | None,
+        slot: np.ndarray,
+    ) -> tuple[torch.Tensor, torch.Tensor | None]: ...
 
 
 @dataclass

@@ -143,3 +143,42 @@ def test_episode_seed_streams_are_fixed_numbers():
                                                        "grid": 3, "best_response": 4, "curve": 5}
     assert SEED_STREAMS["threat_random"] == 16 and SEED_STREAMS["threat_best_response"] == 17
     assert len(set(SEED_STREAMS.values())) == len(SEED_STREAMS)
+
+
+def test_the_documented_plugin_kind_validates_builds_and_steps(tmp_path, monkeypatch, capsys):
+    import re
+    from pathlib import Path
+
+    from qarl_bench.cli import main
+    from qarl_bench.registry import default_registry
+    from qarl_bench.suite.resolve import resolve_file
+
+    doc = (Path(__file__).parents[2] / "docs" / "threat-models.md").read_text()
+    (code,) = [c for c in re.findall(r"```python\n(.*?)```", doc, re.S) if "register_adversary_kinds" in c]
+    folder = tmp_path / "plugins"
+    folder.mkdir()
+    (folder / "delay_kind.py").write_text(code)
+    monkeypatch.setenv("QARL_BENCH_PLUGINS", str(folder))
+    default_registry.cache_clear()
+    try:
+        suite = tmp_path / "s.yaml"
+        suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
+                         "adversary: {kind: delay, bound: 0.3}}\nalgorithms: [rarl]\n")
+        (trial, *_) = resolve_file(suite).trials
+        registry = default_registry()
+        env = registry.get("environment", trial.environment.component).build(trial.environment, 20)
+        assert env.spec.adversary_kind == "delay" and env.spec.adversary_bounds == (0.3,)
+        env.reset(1)
+        env.step(np.ones(1), np.ones(1))
+        assert np.array_equal(env.threat.last, np.ones(1))
+        suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
+                         "adversary: {kind: delay, bound: fast}}\nalgorithms: [rarl]\n")
+        assert main(["validate", str(suite)]) == 2
+        err = capsys.readouterr().err
+        assert f"{suite}:3:" in err and "bound" in err and len(err.strip().splitlines()) == 1
+        suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
+                         "adversary: {kind: dealy}}\nalgorithms: [rarl]\n")
+        assert main(["validate", str(suite)]) == 2
+        assert "did you mean 'delay'" in capsys.readouterr().err
+    finally:
+        default_registry.cache_clear()
