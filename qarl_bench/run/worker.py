@@ -279,6 +279,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     evaluation = _evaluation_module()
     cfg = evaluation.EvaluationConfig.model_validate(first.evaluation) if evaluation else None
     agent, make_env, spec = build_agent(trials, job.threads, job.registry)
+    _log_observation_std(first.environment, make_env, log)
     checkpoint = job.folder / "checkpoint.pt"
     iterations = first.budget["iterations"]
     every = first.budget["checkpoint_every"]
@@ -380,14 +381,22 @@ def threat_factories(trials: list[Trial], cfg, registry: Registry | None = None,
     for entry in cfg.threats:
         threat = threat_environment(entry, decl)
         factories.append(partial(component.build, threat, horizon))
-        if log is not None and getattr(threat.adversary, "scale", None) == "std":
-            probe = factories[-1]()
-            std = getattr(getattr(probe, "threat", None), "std", None)
-            probe.close()
-            if std is not None:
-                log.info("observation adversary of %s: per-dimension std over nominal rollouts %s",
-                         decl.id, [round(float(x), 6) for x in std])
+        if log is not None:
+            _log_observation_std(threat, factories[-1], log)
     return factories
+
+
+def _log_observation_std(decl, make_env, log: logging.Logger) -> None:
+    """Record the per-dimension standard deviation an observation adversary's ``scale: std`` uses
+    (measured once per task and process over nominal rollouts) in the group's log."""
+    if getattr(decl.adversary, "scale", None) != "std":
+        return
+    probe = make_env()
+    std = getattr(getattr(probe, "threat", None), "std", None)
+    probe.close()
+    if std is not None:
+        log.info("observation adversary of %s (bound %g x std): per-dimension std over nominal "
+                 "rollouts %s", decl.id, decl.adversary.bound, [float(x) for x in std])
 
 
 def _best_response_trainer(trials: list[Trial], cfg):

@@ -69,7 +69,14 @@ def _prefixed(logs: dict[str, float], role: str) -> dict[str, float]:
 
 
 class SACFamilyAgent(Agent):
-    """K seeds of one SAC-family algorithm; subclasses write ``train_iteration``."""
+    """K seeds of one SAC-family algorithm; subclasses write ``train_iteration``.
+
+    The adversary player (``with_adversary``) acts in the environment's adversary kind's space:
+    ``adversary_act_dim`` None means ``spec.adversary_action_dim`` (forces on the declared axes, an
+    action of the protagonist's dimension for ``kind: action``, a perturbation per observed dimension
+    for ``kind: observation``; docs/threat-models.md). A number sizes an adversary whose output the
+    agent's own ``ActionTransform`` maps onto that space before the environment sees it.
+    """
 
     def __init__(
         self,

@@ -20,7 +20,10 @@ KINDS = {
 # issue from the kinds.
 
 
-def _plan(tmp_path: Path, adversary: str):
+THREATS = "[force, {kind: action, alpha: 0.3}, {kind: observation, bound: 0.2, dims: [0]}]"
+
+
+def _plan(tmp_path: Path, adversary: str, threats: str):
     from qarl_bench.suite.resolve import resolve_file
 
     path = tmp_path / "s.yaml"
@@ -33,8 +36,7 @@ def _plan(tmp_path: Path, adversary: str):
         algorithms: [{{name: rarl, params: {SMALL}}}]
         evaluation: {{episodes: 1, curve_episodes: 1, sweeps: false, grid: false,
                       best_response: {{steps: 40, episodes_per_phase: 1}},
-                      threats: [force, {{kind: action, alpha: 0.3}},
-                                {{kind: observation, bound: 0.2, dims: [0]}}]}}
+                      threats: {threats}}}
     """))
     return resolve_file(path)
 
@@ -55,7 +57,8 @@ EVALS = "SELECT trial_id, kind, point, parameter_1, value_1, returns FROM evalua
 def test_batch_independence_and_exact_resume(tmp_path, kind):
     from qarl_bench.run.driver import run_plan
 
-    plan = _plan(tmp_path, KINDS[kind])
+    # The force case also evaluates every kind (evaluation.threats) and reports the matrix.
+    plan = _plan(tmp_path, KINDS[kind], THREATS if kind == "force" else "[]")
     runs = {}
     for name, batch in (("alone", 1), ("batched", 2)):
         run = tmp_path / name
@@ -64,8 +67,18 @@ def test_batch_independence_and_exact_resume(tmp_path, kind):
     assert runs["alone"] == runs["batched"]
     evals = runs["alone"][1]
     threat_rows = sorted({(r[1], r[2], r[3]) for r in evals if r[1].startswith("threat_")})
-    assert threat_rows == [(k, i, label) for k in ("threat_best_response", "threat_random")
-                           for i, label in enumerate(("force", "action", "observation"))]
+    if kind == "force":
+        assert threat_rows == [(k, i, label) for k in ("threat_best_response", "threat_random")
+                               for i, label in enumerate(("force", "action", "observation"))]
+        from qarl_bench.report import write_report
+
+        write_report([tmp_path / "alone"], tmp_path / "report", overrides={"formats": ["markdown"]})
+        text = (tmp_path / "report" / "index.md").read_text()
+        assert "## Threat models" in text
+        assert "| cartpole/swingup | rarl | force | 2 |" in text
+        assert "observation: best response" in text
+    else:
+        assert threat_rows == []
 
     run = tmp_path / "batched"  # one seed lost after training: it resumes from its checkpoint
     lost = min(plan.trials, key=lambda t: t.seed)
