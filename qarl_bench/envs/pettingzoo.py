@@ -1,7 +1,9 @@
 """A two-player environment as a PettingZoo ``ParallelEnv``, so MARL libraries can train on our tasks.
 
 ``to_pettingzoo(env)`` gives agents ``protagonist`` (acts on the actuators, reward r) and ``adversary``
-(pushes the declared bodies, reward -r). Both observe the same state vector. Spaces: Box(-inf, inf,
+(acts in the environment's adversary kind's space, reward -r: forces on the declared bodies, an
+NR-/PR-MDP action, or an observation perturbation; docs/threat-models.md). Both observe what the
+environment returns (with an observation adversary: the perturbed observation). Spaces: Box(-inf, inf,
 (obs_dim,), float64) observations, Box(-1, 1, (action_dim,), float32) actions. An episode ends for both
 players at once: ``terminated`` on the task's own end, ``truncated`` at the horizon; the next ``step``
 needs a ``reset``. ``reset(seed=None)`` draws the episode seed from the wrapper's own generator (seeded

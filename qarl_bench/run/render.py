@@ -126,7 +126,8 @@ def _episode(envs, index: int, protagonist, adversary, seed: int, deterministic:
         for i in np.flatnonzero(alive):
             if i == index and alive[index] and step % every == 0 and (max_frames is None
                                                                       or len(frames) < max_frames):
-                envs[i]._apply_adversary(None if adv is None else adv[i])  # arrows of this step
+                if getattr(envs[i], "forces", None) is not None:  # force kind: arrows of this step
+                    envs[i]._apply_adversary(action[i], None if adv is None else adv[i])
                 frames.append(_caption(render(envs[i]), f"{label}  t={step}  return {total[i]:.1f}"))
             o, r, terminated, truncated = envs[i].step(action[i], None if adv is None else adv[i])
             obs[i] = o

@@ -73,7 +73,8 @@ ARROW = textwrap.dedent("""
     env.reset(0)
     renderer, option, camera = _renderer(env, 120, 160)
     def frame(push):
-        env._apply_adversary(np.full(env.spec.adversary_action_dim, push))
+        env._apply_adversary(np.zeros(env.spec.protagonist_action_dim),
+                             np.full(env.spec.adversary_action_dim, push))
         mujoco.mj_forward(env.model, env.data)
         renderer.update_scene(env.data, camera=camera, scene_option=option)
         return renderer.render().copy()
