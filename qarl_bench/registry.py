@@ -129,7 +129,10 @@ class Registry:
         self._add("environment", component)
 
     def add_adversary_kind(self, component: AdversaryKindComponent) -> None:
+        from qarl_bench.envs.threats import remember_kind
+
         self._add("adversary", component)
+        remember_kind(component)
 
     def add_curriculum(self, component: CurriculumComponent) -> None:
         self._add("curriculum", component)

@@ -142,17 +142,22 @@ def adversary_kinds() -> list[AdversaryKindComponent]:
 
 
 _BUILTIN = {c.name: c for c in adversary_kinds()}
+_PLUGINS: dict[str, AdversaryKindComponent] = {}
+
+
+def remember_kind(component: AdversaryKindComponent) -> None:
+    """Called by the registry for every kind it registers, so that environments (built from their
+    declaration alone) find a plugin's kind in the process that loaded it."""
+    if component.name not in _BUILTIN:
+        _PLUGINS[component.name] = component
 
 
 def kind_component(kind: str) -> AdversaryKindComponent:
-    """The component of an adversary kind: a built-in's, else the process registry's (plugins)."""
-    if kind in _BUILTIN:
-        return _BUILTIN[kind]
-    from qarl_bench.registry import default_registry
-
-    component = default_registry().find("adversary", kind)
+    """The component of an adversary kind: a built-in's, else a plugin's the registry loaded."""
+    component = _BUILTIN.get(kind) or _PLUGINS.get(kind)
     if component is None:
-        raise UserError(f"unknown adversary kind {kind!r}")
+        raise UserError(f"unknown adversary kind {kind!r} (a plugin's kind is known once the "
+                        "registry has loaded its plugin); known: " + ", ".join([*_BUILTIN, *_PLUGINS]))
     return component
 
 

@@ -21,6 +21,7 @@ from qarl_bench.report.measures import (
     main_measures,
     sweep_measures,
 )
+from qarl_bench.report.threats import estimates as threat_estimates
 
 DASH = "–"
 TOO_FEW = "too few seeds for an interval"
@@ -408,9 +409,28 @@ def missing(ctx: ReportContext) -> Section:
     return Section("Failed or missing trials", (), (table,))
 
 
-def sections(ctx: ReportContext) -> list[Section]:
-    from qarl_bench.report.threats import threats_section
+def threats_section(ctx: ReportContext) -> Section | None:
+    rows, columns = threat_estimates(ctx)
+    if not rows:
+        return None
+    table_rows = tuple(
+        (task, alg, trained, str(n), *(fmt(iv, n=n, too_few=too_few(ctx, iv)) for iv in ivs))
+        for task, alg, trained, n, ivs in rows
+    )
+    caption = (
+        "Every trained protagonist against each evaluated-against kind (evaluation.threats): a "
+        "uniformly random adversary at the kind's bound and a best response trained against the "
+        "frozen protagonist, beside its nominal return. Rows: task, algorithm and the kind it "
+        "trained against (none: no adversary player). "
+        f"{ctx.config.metric} over seeds with {_ci_words(ctx)}."
+    )
+    table = Table("threats", "Robustness matrix across threat models", caption,
+                  ("task", "algorithm", "trained against", "n", *(c[0] for c in columns)),
+                  table_rows, 4)
+    return Section("Threat models", (), (table,), ("threats",))
 
+
+def sections(ctx: ReportContext) -> list[Section]:
     threats = threats_section(ctx)  # only where the run evaluated evaluation.threats
     return [about(ctx), overview(ctx), results(ctx), robustness(ctx),
             *([threats] if threats is not None else []), comparison(ctx), training(ctx),

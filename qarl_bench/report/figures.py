@@ -21,6 +21,7 @@ from qarl_bench.report import aggregate
 from qarl_bench.report.context import Figure, ReportContext
 from qarl_bench.report.measures import comparison_measures
 from qarl_bench.report.nominal import axis_label, nominal_values
+from qarl_bench.report.threats import estimates as threat_estimates
 
 STYLE = {
     "font.family": "DejaVu Sans",  # bundled with matplotlib: the same glyphs on every machine
@@ -432,10 +433,39 @@ def aggregate_plot(ctx: ReportContext) -> list[Figure]:
     return [_figure("aggregate.png", "Aggregate", caption, fig, c.dpi)]
 
 
+def threats_figure(ctx: ReportContext) -> list[Figure]:
+    """One heatmap per task: the matrix's estimates, each cell written out."""
+    rows, columns = threat_estimates(ctx)
+    if not rows:
+        return []
+    figures = []
+    for task in sorted({r[0] for r in rows}):
+        mine = [r for r in rows if r[0] == task]
+        values = np.array([[iv.estimate if iv.n else np.nan for iv in r[4]] for r in mine])
+        fig = MplFigure(figsize=(1.3 * len(columns) + 2.5, 0.45 * len(mine) + 1.8),
+                        layout="constrained")
+        ax = fig.subplots()
+        image = ax.imshow(values, aspect="auto", cmap="viridis")
+        fig.colorbar(image, ax=ax, label=f"{ctx.config.metric} return")
+        ax.set_xticks(range(len(columns)), [c[0] for c in columns], rotation=35, ha="right")
+        ax.set_yticks(range(len(mine)), [f"{r[1]} vs {r[2]}" for r in mine])
+        finite = values[np.isfinite(values)]
+        middle = float(np.mean(finite)) if finite.size else 0.0
+        for (i, j), v in np.ndenumerate(values):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7,
+                        color="white" if v < middle else "black")
+        ax.set_title(task)
+        caption = (f"{task}: {ctx.config.metric} return over seeds of each protagonist (row: "
+                   "algorithm vs the kind it trained against) nominally and against each kind's "
+                   "random adversary and best response (columns); intervals in the table.")
+        figures.append(_figure(file_name("threats", task), f"Threat models: {task}", caption, fig,
+                               ctx.config.dpi))
+    return figures
+
+
 def all_figures(ctx: ReportContext) -> dict[str, list[Figure]]:
     with matplotlib.rc_context(STYLE):
-        from qarl_bench.report.threats import threats_figure
-
         figures = {"curves": curves(ctx), "curriculum": curriculum(ctx), "sweeps": sweeps(ctx),
                    "grids": grids(ctx), "aggregate": aggregate_plot(ctx)}
         threats = threats_figure(ctx)

@@ -9,9 +9,8 @@ algorithm without an adversary player, such as SAC, or a run with ``evaluation.a
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.figure import Figure as MplFigure
 
-from qarl_bench.report.context import Figure, ReportContext, Section, Table
+from qarl_bench.report.context import ReportContext
 from qarl_bench.report.data import TrialRecord
 
 RANDOM, BEST = "threat_random", "threat_best_response"
@@ -74,59 +73,3 @@ def estimates(ctx: ReportContext):
             ivs.append(ctx.interval(scores, ctx.metric, "threats", task, alg, trained, title))
         out.append((task, alg, trained, len(trials), ivs))
     return out, columns
-
-
-def threats_section(ctx: ReportContext) -> Section | None:
-    from qarl_bench.report.document import _ci_words, fmt, too_few
-
-    rows, columns = estimates(ctx)
-    if not rows:
-        return None
-    table_rows = tuple(
-        (task, alg, trained, str(n), *(fmt(iv, n=n, too_few=too_few(ctx, iv)) for iv in ivs))
-        for task, alg, trained, n, ivs in rows
-    )
-    caption = (
-        "Every trained protagonist against each evaluated-against kind (evaluation.threats): a "
-        "uniformly random adversary at the kind's bound and a best response trained against the "
-        "frozen protagonist, beside its nominal return. Rows: task, algorithm and the kind it "
-        "trained against (none: no adversary player). "
-        f"{ctx.config.metric} over seeds with {_ci_words(ctx)}."
-    )
-    table = Table("threats", "Robustness matrix across threat models", caption,
-                  ("task", "algorithm", "trained against", "n", *(c[0] for c in columns)),
-                  table_rows, 4)
-    return Section("Threat models", (), (table,), ("threats",))
-
-
-def threats_figure(ctx: ReportContext) -> list[Figure]:
-    """One heatmap per task: the matrix's estimates, each cell written out."""
-    from qarl_bench.report.figures import _figure, file_name
-
-    rows, columns = estimates(ctx)
-    if not rows:
-        return []
-    figures = []
-    for task in sorted({r[0] for r in rows}):
-        mine = [r for r in rows if r[0] == task]
-        values = np.array([[iv.estimate if iv.n else np.nan for iv in r[4]] for r in mine])
-        fig = MplFigure(figsize=(1.3 * len(columns) + 2.5, 0.45 * len(mine) + 1.8),
-                        layout="constrained")
-        ax = fig.subplots()
-        image = ax.imshow(values, aspect="auto", cmap="viridis")
-        fig.colorbar(image, ax=ax, label=f"{ctx.config.metric} return")
-        ax.set_xticks(range(len(columns)), [c[0] for c in columns], rotation=35, ha="right")
-        ax.set_yticks(range(len(mine)), [f"{r[1]} vs {r[2]}" for r in mine])
-        finite = values[np.isfinite(values)]
-        middle = float(np.mean(finite)) if finite.size else 0.0
-        for (i, j), v in np.ndenumerate(values):
-            if np.isfinite(v):
-                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7,
-                        color="white" if v < middle else "black")
-        ax.set_title(task)
-        caption = (f"{task}: {ctx.config.metric} return over seeds of each protagonist (row: "
-                   "algorithm vs the kind it trained against) nominally and against each kind's "
-                   "random adversary and best response (columns); intervals in the table.")
-        figures.append(_figure(file_name("threats", task), f"Threat models: {task}", caption, fig,
-                               ctx.config.dpi))
-    return figures
