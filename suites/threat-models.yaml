@@ -54,11 +54,11 @@ profiles:
     seeds: 10
     evaluation: {episodes: 50, best_response: {steps: 100000}}
 
-  # One task, 2 seeds, short training with small networks: the machinery and the matrix, not a
-  # ranking of the algorithms.
+  # One task, 2 seeds, short training: the machinery and the matrix, not a ranking of the
+  # algorithms (qarl-bench plan's estimate: under 20 minutes on 2 cores).
   quick:
     seeds: 2
-    budget: {iterations: 3, episodes_per_phase: 1, horizon: 200, checkpoint_every: 1}
+    budget: {iterations: 12, episodes_per_phase: 2, horizon: 250, checkpoint_every: 2}
     environments:
       - cheetah-run
       - {preset: cheetah-run, id: cheetah-run-action, adversary: {kind: action, mode: noisy, alpha: 0.1}}
@@ -68,11 +68,11 @@ profiles:
       qarl-default: {name: self-paced-gamma, xi: 5}
     algorithms:
       - {name: sac, environments: [cheetah-run],
-         params: {hidden: [64, 64], learning_starts: 200, actor_starts: 200}}
-      - {name: rarl, params: {hidden: [64, 64], learning_starts: 200, actor_starts: 200}}
+         params: {hidden: [256, 256], learning_starts: 500, actor_starts: 500}}
+      - {name: rarl, params: {hidden: [256, 256], learning_starts: 500, actor_starts: 500}}
       - {name: qarl, label: qarl, curriculum: qarl-default,
-         params: {hidden: [64, 64], learning_starts: 200, actor_starts: 200}}
-    evaluation: {episodes: 2, best_response: {steps: 400}}
+         params: {hidden: [256, 256], learning_starts: 500, actor_starts: 500}}
+    evaluation: {episodes: 3, best_response: {steps: 3000}}
     report: {interval_min_seeds: 2, band_min_seeds: 2}
 
   # Seconds: tiny networks and budgets; for tests.
