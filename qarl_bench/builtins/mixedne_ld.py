@@ -12,7 +12,15 @@ from typing import Any, Literal
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import (
+    Agent,
+    AgentContext,
+    AlgorithmComponent,
+    Capabilities,
+    EnvironmentDecl,
+    Problems,
+    added_option,
+)
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
@@ -58,6 +66,15 @@ class MixedNEParams(SACParams):
     )
 
 
+def validate(params: MixedNEParams, environment: EnvironmentDecl) -> Problems:
+    """adversary_bound 'task' takes the bound of a force adversary (N), not another kind's."""
+    adversary = environment.adversary
+    if params.adversary_bound == "task" and adversary is not None and adversary.kind != "force":
+        return [(("adversary_bound",), f"'task' takes the bound of a force adversary; environment "
+                 f"{environment.id!r} declares kind {adversary.kind!r} (use 'unit')")]
+    return []
+
+
 def build(params: MixedNEParams, ctx: AgentContext) -> Agent:
     from qarl_bench.builtins.mixedne_ld_agent import MixedNEAgent
 
@@ -74,6 +91,7 @@ def register_algorithms(registry):
         capabilities=Capabilities(needs_adversary=False, seed_batching=True, phases_per_iteration=1,
                                   updates_per_env_step=MixedNEParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
+        validate=validate,
     ))
 
 
