@@ -87,11 +87,14 @@ class EnvSpec:
 
 
 class TwoPlayerEnv(abc.ABC):
-    """One MuJoCo simulation shared by a protagonist (actuators) and an adversary (external forces).
+    """One MuJoCo simulation shared by a protagonist (actuators) and an adversary of some kind.
 
     Zero-sum: ``step`` returns the protagonist's reward r; the adversary's is -r. The adversary action
-    in [-1, 1] per declared axis is scaled to its bound and written to ``xfrc_applied`` for exactly one
-    control step. ``reset(seed)`` fully determines the initial state of the episode.
+    in [-1, 1] per dimension (``spec.adversary_action_dim``) is applied by the environment's adversary
+    kind for exactly one control step: a force kind scales it to its bound and writes it to
+    ``xfrc_applied``, an action kind mixes it into (or substitutes it for) the protagonist's action,
+    an observation kind adds it, scaled, to the returned observation (docs/threat-models.md).
+    ``reset(seed)`` fully determines the initial state of the episode.
     """
 
     spec: EnvSpec
@@ -106,7 +109,7 @@ class TwoPlayerEnv(abc.ABC):
     ) -> tuple[np.ndarray, float, bool, bool]:
         """Advance one control step: (observation, protagonist reward, terminated, truncated).
 
-        ``adversary_action=None`` means no force. ``truncated`` is True at the horizon.
+        ``adversary_action=None`` means no adversary this step. ``truncated`` is True at the horizon.
         """
 
     @abc.abstractmethod
