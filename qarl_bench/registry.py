@@ -26,6 +26,7 @@ import pluggy
 
 from qarl_bench import hookspecs
 from qarl_bench.api import (
+    AdversaryKindComponent,
     AlgorithmComponent,
     CurriculumComponent,
     EnvironmentComponent,
@@ -37,6 +38,7 @@ from qarl_bench.errors import UserError, did_you_mean
 
 BUILTINS = (
     "qarl_bench.builtins.random_agent",
+    "qarl_bench.builtins.adversaries",
     "qarl_bench.builtins.environments",
     "qarl_bench.builtins.sac",
     "qarl_bench.builtins.rarl",
@@ -52,7 +54,7 @@ BUILTINS = (
     "qarl_bench.builtins.executors",
 )
 ENTRY_POINT_GROUP = "qarl_bench"
-KINDS = ("algorithm", "environment", "curriculum", "metric", "reporter", "executor")
+KINDS = ("algorithm", "environment", "adversary", "curriculum", "metric", "reporter", "executor")
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,12 @@ class Registry:
                     f"environment {component.name!r} has no build: give it one, or name the backend "
                     "that builds it in its defaults (e.g. defaults={'component': 'dm_control', ...})")
         self._add("environment", component)
+
+    def add_adversary_kind(self, component: AdversaryKindComponent) -> None:
+        from qarl_bench.envs.threats import remember_kind
+
+        self._add("adversary", component)
+        remember_kind(component)
 
     def add_curriculum(self, component: CurriculumComponent) -> None:
         self._add("curriculum", component)
@@ -306,6 +314,7 @@ def make_plugin_manager() -> tuple[pluggy.PluginManager, dict[int, str], list[Br
 
 
 HOOK_ORDER = (
+    "register_adversary_kinds",
     "register_environments",
     "register_curricula",
     "register_algorithms",
@@ -371,7 +380,7 @@ def describe(registry: Registry) -> dict[str, Any]:
         row: dict[str, Any] = {"kind": entry.kind, "name": entry.name, "source": entry.source,
                                "description": entry.description}
         component = entry.component
-        if entry.kind in ("algorithm", "curriculum"):
+        if entry.kind in ("algorithm", "curriculum", "adversary"):
             row["params"] = component.params.model_json_schema()
         if entry.kind == "algorithm":
             row["capabilities"] = dataclasses.asdict(component.capabilities)

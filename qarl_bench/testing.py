@@ -32,9 +32,7 @@ A plugin's environment is found through ``Setup(task=..., registry=registry_of(m
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import io
-import types
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -54,13 +52,14 @@ from qarl_bench.api import (
     Params,
     TwoPlayerEnv,
 )
-from qarl_bench.envs.conformance import (  # noqa: F401 - check_environment is part of this kit
+from qarl_bench.conformance import (  # noqa: F401 - check_environment is part of this kit
     _environments,
     check_environment,
     env_factory,
     environment_decl,
+    registry_of,
 )
-from qarl_bench.registry import HOOK_ORDER, Registry, default_registry
+from qarl_bench.registry import Registry, default_registry
 
 TINY_SAC = dict(hidden=(16,), batch_size=16, learning_starts=16, actor_starts=16)
 """Small networks and early learning, for every params model that has these SAC fields."""
@@ -105,37 +104,6 @@ def make_context(setup: Setup = Setup(), *, seeds: Sequence[int] | None = None,
         curriculum=curriculum, robustness=dict(decl.robustness), environment=decl,
     )
     return dataclasses.replace(ctx, **overrides) if overrides else ctx
-
-
-def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
-    """A registry holding only the components of ``plugins`` (modules, objects with hookimpls, or
-    ``@hookimpl`` functions themselves);
-    ``builtins=True`` adds the built-ins first (what ``resolve_file(..., registry=)`` needs to find
-    environments). Installed and local plugins are never loaded, so a test sees only its own."""
-    import importlib
-
-    import pluggy
-
-    from qarl_bench import hookspecs
-    from qarl_bench.registry import BUILTINS
-
-    pm = pluggy.PluginManager("qarl_bench")
-    pm.add_hookspecs(hookspecs)
-    if builtins:
-        for name in BUILTINS:
-            pm.register(importlib.import_module(name), name=name)
-    for plugin in plugins:
-        if inspect.isfunction(plugin):  # a hook function itself, e.g. registry_of(register_environments)
-            plugin = types.SimpleNamespace(**{plugin.__name__: plugin})
-        pm.register(plugin)
-    pm.check_pending()
-    registry = Registry()
-    for hook in HOOK_ORDER:
-        for impl in getattr(pm.hook, hook).get_hookimpls():
-            registry._source = getattr(impl.plugin, "__name__", impl.plugin_name)
-            impl.function(registry=registry)
-    registry._source = "<host>"
-    return registry
 
 
 def tiny_params(component: AlgorithmComponent | CurriculumComponent, **overrides: Any) -> Params:

@@ -39,7 +39,7 @@ LAYERS: dict[str, int] = {
     "qarl_bench.suite": 4,
     "qarl_bench.run": 5,
     "qarl_bench.report": 6,
-    "qarl_bench.cli": 7, "qarl_bench.testing": 7, "qarl_bench.scaffold": 7,
+    "qarl_bench.cli": 7, "qarl_bench.testing": 7, "qarl_bench.conformance": 7, "qarl_bench.scaffold": 7,
 }
 
 PUBLIC = ("qarl_bench", "qarl_bench.api", "qarl_bench.hookspecs", "qarl_bench.errors", "qarl_bench.sac",
@@ -50,6 +50,11 @@ HOST_IMPLEMENTATIONS = {  # (built-in, what it imports): why
     ("qarl_bench.builtins.executors", "qarl_bench.run.ray_executor"): "registers the Ray executor",
     ("qarl_bench.builtins.metrics", "qarl_bench.report.aggregate"): "registers the aggregate metrics",
     ("qarl_bench.builtins.reporters", "qarl_bench.report.formats"): "registers the report writers",
+}
+
+USER_CONVENIENCES = {  # (module, what it imports upward, inside a function only): why
+    ("qarl_bench.envs", "qarl_bench.registry"): "envs.load(name) of an installed or local plugin's task "
+    "asks the registry; the host never calls load, it builds through the resolved plan",
 }
 
 
@@ -185,7 +190,7 @@ def test_no_import_from_a_lower_layer_to_a_higher_one():
     upward = []
     for source, targets in graph().items():
         for target in sorted(targets):
-            if (source, target) in HOST_IMPLEMENTATIONS:
+            if (source, target) in HOST_IMPLEMENTATIONS or (source, target) in USER_CONVENIENCES:
                 continue
             if layer(target) > layer(source):
                 upward.append(f"{source} (layer {layer(source)}) imports {target} (layer {layer(target)})")

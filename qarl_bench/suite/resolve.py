@@ -24,7 +24,13 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from qarl_bench.api import AlgorithmComponent, CurriculumComponent, EnvironmentComponent, EnvironmentDecl
+from qarl_bench.api import (
+    BUILTIN_ADVERSARY_KINDS,
+    AlgorithmComponent,
+    CurriculumComponent,
+    EnvironmentComponent,
+    EnvironmentDecl,
+)
 from qarl_bench.errors import Problem, SuiteError, UserError, did_you_mean
 from qarl_bench.registry import Registry, default_registry, environment_target
 from qarl_bench.suite.checks import algorithm_problems
@@ -48,6 +54,7 @@ from qarl_bench.suite.schema import (
     environment_id,
     name_problem,
 )
+from qarl_bench.suite.threats import threat_environment, threat_kind
 
 Loc = tuple[str | int, ...]
 M = TypeVar("M", bound=BaseModel)
@@ -69,6 +76,9 @@ def _walk(data: Any, loc: tuple) -> tuple[Loc, Any, bool]:
         if in_dict or in_list:
             path.append(part)
             node = node[part]
+        elif isinstance(node, dict) and part in BUILTIN_ADVERSARY_KINDS + ("plugin",) \
+                and part in (node.get("kind", "force"), "plugin"):
+            continue  # the tag of a kind-discriminated union (an adversary's kind)
         elif isinstance(node, dict) and isinstance(part, str) and not part.startswith(
             ("function-", "list[", "dict[", "tuple[", "literal[")
         ) and part not in ("str", "int", "float", "bool", "none", "is-instance"):
@@ -163,6 +173,8 @@ class Scope:
     known_seeds: tuple[int, ...] = ()
     task_curricula: dict[str, tuple[Any, Loc]] = field(default_factory=dict)
     max_rewards: dict[str, float | None] = field(default_factory=dict)
+    threats: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # env id -> resolved
+    components: dict[str, EnvironmentComponent] = field(default_factory=dict)  # env id -> its own
     problems: list[Problem] = field(default_factory=list)
     warnings: list[Problem] = field(default_factory=list)
 
@@ -236,6 +248,24 @@ def merge_environment(component: EnvironmentComponent, entry: EnvironmentEntry, 
     return merged
 
 
+def adversary_kind_known(scope: Scope, adversary: Any, path: Loc) -> bool:
+    """False (after a located error) when ``adversary`` names an unregistered kind or does not fit
+    its plugin kind's params model; the built-in kinds are checked by EnvironmentDecl itself."""
+    if not isinstance(adversary, dict) or "kind" not in adversary:
+        return True
+    kind = adversary["kind"]
+    known = scope.registry.names("adversary")
+    component = scope.registry.find("adversary", kind) if isinstance(kind, str) else None
+    if component is None:
+        scope.fail(path + ("adversary", "kind"),
+                   f"unknown adversary kind {kind!r}{did_you_mean(str(kind), known)}; known: "
+                   + ", ".join(known) + scope.registry.missing("adversary", str(kind)))
+        return False
+    if kind in BUILTIN_ADVERSARY_KINDS:
+        return True
+    return scope.validate(component.params, adversary, path + ("adversary",)) is not None
+
+
 def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl | None:
     path: Loc = ("environments", index)
     data = {"preset": raw} if isinstance(raw, str) else raw
@@ -263,8 +293,11 @@ def resolve_environment(scope: Scope, index: int, raw: Any) -> EnvironmentDecl |
         return None
     merged = merge_environment(component, entry, data, task)
     merged["component"] = target.component  # who builds it: the plugin's own build, or the backend
+    if not adversary_kind_known(scope, merged.get("adversary"), path):
+        return None
     decl = scope.validate(EnvironmentDecl, merged, path)
     if decl is not None:
+        scope.components[decl.id] = component
         if entry.curriculum is not None:
             scope.task_curricula[decl.id] = (entry.curriculum, path + ("curriculum",))
         bound = target.max_reward_per_step
@@ -512,6 +545,11 @@ def _pairs(scope: Scope, envs: list[EnvironmentDecl], algos: list[AlgorithmVaria
                 scope.fail(algo.path, f"algorithm {algo.name!r} needs an adversary, but "
                                       f"environment {env.id!r} declares none (adversary:)")
                 continue
+            refused = adversary_refusal(scope, algo.component, env)
+            if refused:
+                scope.fail(algo.path, f"algorithm {algo.name!r} cannot train against environment "
+                                      f"{env.id!r}'s adversary: {refused}")
+                continue
             pair_problems = algorithm_problems(algo.component, algo.params, env)
             for sub, message in pair_problems:
                 where = algo.path + ("params", *sub)
@@ -520,6 +558,25 @@ def _pairs(scope: Scope, envs: list[EnvironmentDecl], algos: list[AlgorithmVaria
                 continue
             pairs.append((env, algo))
     return pairs
+
+
+def adversary_refusal(scope: Scope, component: AlgorithmComponent, env: EnvironmentDecl) -> str:
+    """Why an algorithm that trains against the environment's adversary cannot train against its
+    kind ('' when it can)."""
+    caps = component.capabilities
+    if not caps.needs_adversary or env.adversary is None:
+        return ""
+    kind = env.adversary.kind
+    if caps.adversary_kinds is not None and kind not in caps.adversary_kinds:
+        return f"kind {kind!r} is not one of its kinds ({', '.join(caps.adversary_kinds)})"
+    if caps.scalable_adversary:
+        kind_component = scope.registry.find("adversary", kind)
+        if kind_component is not None and not kind_component.scalable:
+            scalable = [n for n in scope.registry.names("adversary")
+                        if scope.registry.get("adversary", n).scalable]
+            return (f"its curriculum scales the adversary's bound, which kind {kind!r} has not "
+                    f"(kinds it trains against: {', '.join(scalable)})")
+    return ""
 
 
 def return_bound(scope: Scope, env: EnvironmentDecl, budget: dict) -> float | None:
@@ -581,6 +638,9 @@ def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[Environme
             eval_steps[env.id, adversary] = env_steps(env, evaluation, env.horizon or budget["horizon"],
                                                       adversary)
         cost = estimate(algo.component, algo.params, budget, env, eval_steps[env.id, adversary])
+        env_cfg = cfg
+        if evaluation.threats:  # each entry resolved for this environment (force: its bodies)
+            env_cfg = {**cfg, "threats": scope.threats[env.id]}
         cparams = task_curriculum(scope, env, algo, budget)
         if cparams is None:
             continue
@@ -593,9 +653,45 @@ def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[Environme
                 curriculum_label=algo.curriculum.label,
                 curriculum_params=cparams, seed=seed, budget=budget,
                 precision=suite.precision, device=suite.device, seed_batch=suite.seed_batch,
-                evaluation=cfg, report=report, timeout=suite.budget.timeout, estimate=cost,
+                evaluation=env_cfg, report=report, timeout=suite.budget.timeout, estimate=cost,
             ))
     return trials
+
+
+def check_threats(scope: Scope, envs: list[EnvironmentDecl], evaluation: EvaluationConfig) -> bool:
+    """Resolve ``evaluation.threats`` for every environment (into ``scope.threats``): each entry's
+    kind is registered and its declaration fits the task (validated as the environment's own)."""
+    ok = True
+    known = scope.registry.names("adversary")
+    for i, entry in enumerate(evaluation.threats):
+        kind = threat_kind(entry)
+        if kind not in known:
+            scope.fail(("evaluation", "threats", i), f"unknown adversary kind {kind!r}"
+                       f"{did_you_mean(kind, known)}; known: {', '.join(known)}")
+            ok = False
+    if not ok:
+        return False
+    for env in envs:
+        component = scope.components.get(env.id)
+        resolved = []
+        for i, entry in enumerate(evaluation.threats):
+            where: Loc = ("evaluation", "threats", i)
+            try:
+                decl = threat_environment(entry, env, component.defaults if component else None)
+            except ValueError as exc:
+                scope.fail(where, f"for environment {env.id!r}: {exc}")
+                ok = False
+                continue
+            problems = component.validate(decl) if component and component.validate else []
+            for sub, message in problems:
+                if sub[:1] == ("adversary",):
+                    scope.fail(where, f"for environment {env.id!r}: {'.'.join(map(str, sub[1:]))}: "
+                                      f"{message}")
+                    ok = False
+            resolved.append({"kind": threat_kind(entry),
+                             **decl.adversary.model_dump(mode="json")})
+        scope.threats[env.id] = resolved
+    return ok
 
 
 def check_grids(scope: Scope, envs: list[EnvironmentDecl], evaluation: EvaluationConfig) -> bool:
@@ -690,7 +786,8 @@ def resolve_document(doc: Located, profile: str | None, registry: Registry,
     check_filters(scope, suite, ids, labels)
     pairs = _pairs(scope, envs, algos)
     trials: list[Trial] = []
-    if evaluation is not None and report is not None and check_grids(scope, envs, evaluation):
+    if evaluation is not None and report is not None and check_grids(scope, envs, evaluation) \
+            and check_threats(scope, envs, evaluation):
         trials = expand(scope, profile, suite, pairs, evaluation, report.model_dump(mode="json"))
     if scope.problems:
         raise SuiteError(scope.problems)

@@ -37,6 +37,9 @@ class FixedAgent:
     def protagonist(self):
         return self.policy
 
+    def adversary_point(self):  # Agent's default: no adversary point without a trained adversary
+        return None
+
     def adversary(self):
         return None
 

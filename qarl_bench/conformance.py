@@ -4,6 +4,8 @@ an environment component. Import them from ``qarl_bench.testing``."""
 
 from __future__ import annotations
 
+import inspect
+import types
 from collections.abc import Callable, Mapping, Sequence
 from functools import cache, partial
 from typing import Any
@@ -12,13 +14,38 @@ import numpy as np
 
 from qarl_bench.api import EnvironmentComponent, EnvironmentDecl, EnvSpec, TwoPlayerEnv
 from qarl_bench.errors import UserError, did_you_mean
-from qarl_bench.registry import EnvironmentTarget, Registry, default_registry, environment_target
+from qarl_bench.registry import HOOK_ORDER, EnvironmentTarget, Registry, default_registry, environment_target
 
 
 def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
-    from qarl_bench.testing import registry_of as of
+    """A registry holding only the components of ``plugins`` (modules, objects with hookimpls, or
+    ``@hookimpl`` functions themselves);
+    ``builtins=True`` adds the built-ins first (what ``resolve_file(..., registry=)`` needs to find
+    environments). Installed and local plugins are never loaded, so a test sees only its own."""
+    import importlib
 
-    return of(*plugins, builtins=builtins)
+    import pluggy
+
+    from qarl_bench import hookspecs
+    from qarl_bench.registry import BUILTINS
+
+    pm = pluggy.PluginManager("qarl_bench")
+    pm.add_hookspecs(hookspecs)
+    if builtins:
+        for name in BUILTINS:
+            pm.register(importlib.import_module(name), name=name)
+    for plugin in plugins:
+        if inspect.isfunction(plugin):  # a hook function itself, e.g. registry_of(register_environments)
+            plugin = types.SimpleNamespace(**{plugin.__name__: plugin})
+        pm.register(plugin)
+    pm.check_pending()
+    registry = Registry()
+    for hook in HOOK_ORDER:
+        for impl in getattr(pm.hook, hook).get_hookimpls():
+            registry._source = getattr(impl.plugin, "__name__", impl.plugin_name)
+            impl.function(registry=registry)
+    registry._source = "<host>"
+    return registry
 
 
 @cache
