@@ -43,10 +43,17 @@ class ReplayBuffer:
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, batch_size: int, generators: Sequence[torch.Generator]) -> Batch:
-        index = torch.stack(
+        return self.gather(self.sample_index(batch_size, generators))
+
+    def sample_index(self, batch_size: int, generators: Sequence[torch.Generator]) -> torch.Tensor:
+        """(K, batch_size) row indices, seed k's drawn from ``generators[k]`` alone, on the device."""
+        return torch.stack(
             [torch.randint(self.size, (batch_size,), generator=g, device=self.device)
              for g in generators]
         )
+
+    def gather(self, index: torch.Tensor) -> Batch:
+        """The transitions at ``index`` (K, B): one gather, split into views by field."""
         rows = self.data[self._seeds, index]
         o, a = self.obs_dim, self.act_dim
         return Batch(

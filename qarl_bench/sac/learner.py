@@ -172,6 +172,11 @@ class SAC:
         self.updates = 0  # gradient steps, per seed
         self._logs: dict[str, torch.Tensor] = {}
         self._log_counts: dict[str, int] = {}
+        self._fused = None
+        if params.update == "fused":
+            from qarl_bench.sac.fused import FusedUpdate
+
+            self._fused = FusedUpdate(self)
 
     # --- acting ------------------------------------------------------------------------------------
     def autocast(self) -> contextlib.AbstractContextManager:
@@ -207,6 +212,8 @@ class SAC:
 
     def update(self, actor: bool = True) -> None:
         """One gradient step of the critics, then (if ``actor``) of the actor and temperature."""
+        if self._fused is not None:
+            return self._fused(actor)
         p = self.params
         batch = self.buffer.sample(p.batch_size, self.update_rng)
         noise = per_seed_randn(self.update_rng, (p.batch_size, 2 * self.act_dim), self.device)

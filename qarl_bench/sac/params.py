@@ -7,7 +7,7 @@ from typing import Literal
 
 from pydantic import Field, PositiveFloat, PositiveInt
 
-from qarl_bench.api import Params
+from qarl_bench.api import Params, added_option
 
 
 class SACParams(Params):
@@ -46,6 +46,12 @@ class SACParams(Params):
     )
     device: str | None = Field(
         None, description="torch device, e.g. 'cuda' (None: the host's choice for the trial)"
+    )
+    update: Literal["eager", "fused"] = added_option(
+        "eager", "how the gradient step runs: 'eager' (autograd, today's numbers to the bit) or "
+        "'fused' (gradients written out without autograd, fp32 only; on CUDA captured as a CUDA "
+        "graph, eager fused where capture fails; agrees with eager to rounding, so it changes "
+        "numbers and enters the trial id)"
     )
     precision: Literal["fp32", "bf16"] | None = Field(
         None, description="bf16 runs the networks under autocast (None: the host's choice)"
