@@ -2,6 +2,7 @@
 over the K seeds of one batched update).
 
     python benchmarks/speed_bare.py bare [--quick] [ks=[1,4,8]] [hidden=[256,256]] [precision="fp32"]
+        [updates='["eager","fused"]']
 
 One player with the dimensions of cheetah-run (17 observations, 6 actions), batch 256, a replay buffer
 of 10,000 random transitions, learned temperature: exactly ``SAC.update`` with its critic, actor and
@@ -29,17 +30,22 @@ OBS_DIM, ACT_DIM = 17, 6  # dm_control cheetah-run
 
 
 def make_player(k: int, hidden, precision: str = "fp32", obs_dim: int = OBS_DIM,
-                act_dim: int = ACT_DIM, batch_size: int = 256):
+                act_dim: int = ACT_DIM, batch_size: int = 256, update: str = "eager",
+                device: str = "cpu"):
     import torch
 
     from qarl_bench.sac.learner import SAC, SACParams
 
     params = SACParams(hidden=tuple(hidden), batch_size=batch_size, learning_starts=1,
-                       actor_starts=1)
+                       actor_starts=1, update=update)
     player = SAC(params, obs_dim=obs_dim, act_dim=act_dim, seeds=list(range(k)),
-                 role="protagonist", gamma=0.99, capacity=10_000, precision=precision)
+                 role="protagonist", gamma=0.99, capacity=10_000, precision=precision,
+                 device=device)
     generator = torch.Generator().manual_seed(0)
-    player.buffer.data.normal_(generator=generator)
+    if player.device.type == "cpu":
+        player.buffer.data.normal_(generator=generator)
+    else:  # the same numbers, drawn on the host
+        player.buffer.data.copy_(torch.randn(player.buffer.data.shape, generator=generator))
     player.buffer.data[..., obs_dim:obs_dim + act_dim].clamp_(-1, 1)
     player.buffer.size = player.buffer.capacity
     for _ in range(3):  # first calls allocate optimiser state
@@ -74,29 +80,40 @@ def matmul_peak(window: float = 1.0, sizes=(256, 512, 1024, 2048)) -> dict:
 
 
 def bare(quick: bool = False, ks=(1, 4, 8), hidden=(256, 256), precision: str = "fp32",
-         rounds: int | None = None, window: float | None = None, batch_size: int = 256) -> dict:
+         rounds: int | None = None, window: float | None = None, batch_size: int = 256,
+         updates=("eager",)) -> dict:
+    """``updates``: the update paths timed (``eager``, ``fused``); every (path, K) pair takes its
+    window in the same rounds, so their ratios see the same load. The eager figures keep their
+    place (``seed_updates_per_s``); the others go to ``by_update[path]``."""
     rounds = rounds or (2 if quick else 5)
     window = window or (0.3 if quick else 1.0)
-    players = {k: make_player(k, hidden, precision, batch_size=batch_size) for k in ks}
-    flops = {k: update_flops(player) for k, player in players.items()}
+    players = {(u, k): make_player(k, hidden, precision, batch_size=batch_size, update=u)
+               for k in ks for u in updates}
+    flops = {k: update_flops(players[(updates[0], k)]) for k in ks}
     peak = matmul_peak(min(window, 1.0))
-    cpu_rates: dict[int, list[float]] = {k: [] for k in ks}
-    wall_rates: dict[int, list[float]] = {k: [] for k in ks}
+    cpu_rates: dict[tuple, list[float]] = {key: [] for key in players}
+    wall_rates: dict[tuple, list[float]] = {key: [] for key in players}
     for _ in range(rounds):
-        for k, player in players.items():
+        for (u, k), player in players.items():
             clock, n = Clock().start(), 0
             while clock.read()[0] < window:
                 player.update()
                 n += 1
             cpu, wall = clock.read()
-            cpu_rates[k].append(n * k / cpu)
-            wall_rates[k].append(n * k / wall)
-    seed_rates = {
-        str(k): {"cpu": statistics.median(cpu_rates[k]), "wall": statistics.median(wall_rates[k]),
-                 "cpu_best": max(cpu_rates[k])}
-        for k in ks
+            cpu_rates[(u, k)].append(n * k / cpu)
+            wall_rates[(u, k)].append(n * k / wall)
+    by_update = {
+        u: {str(k): {"cpu": statistics.median(cpu_rates[(u, k)]),
+                     "wall": statistics.median(wall_rates[(u, k)]),
+                     "cpu_best": max(cpu_rates[(u, k)]),
+                     "share_of_peak": flops[k] * statistics.median(cpu_rates[(u, k)]) / k / 1e9
+                     / peak["best"]}
+            for k in ks}
+        for u in updates
     }
+    seed_rates = by_update.get("eager", by_update[updates[0]])
     return {
+        "updates": list(updates), "by_update": by_update,
         "hidden": list(hidden), "precision": precision, "batch_size": batch_size,
         "rounds": rounds, "window_s": window,
         "seed_updates_per_s": seed_rates,
