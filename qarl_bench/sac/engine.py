@@ -36,6 +36,16 @@ ActionTransform = Callable[
 slot (K,)) -> the actions the environments execute; stored actions stay the players' own."""
 
 
+def upload(array: np.ndarray, device: torch.device) -> torch.Tensor:
+    """Host to device: the one upward transfer of a training step (a view of ``array`` on the CPU)."""
+    return torch.from_numpy(array).to(device)
+
+
+def download(tensor: torch.Tensor) -> np.ndarray:
+    """Device to host: the one downward transfer of a training step."""
+    return tensor.cpu().numpy()
+
+
 @dataclass
 class PhaseResult:
     """Per seed, the episodes that finished inside the phase."""
@@ -106,13 +116,18 @@ def run_phase(
     sign = 1.0 if learner == "protagonist" else -1.0
     result = PhaseResult([[] for _ in envs], [[] for _ in envs], [[] for _ in envs], steps)
 
-    # The hot loop: K environments in lockstep, one batched policy call per player and one host
-    # transfer of the actions per step, the transitions assembled in place in one row array.
+    # The hot loop: K environments in lockstep, one batched policy call per player, the
+    # transitions assembled in place in one row array, and one transfer each way per step for the
+    # whole group: the actions down, and up one staged array holding this step's transitions and
+    # the next step's observations (the transitions are stored once the resets have given those).
     # Per-episode quantities change only at resets, so they are looked up only then.
     obs_dim, own_dim = spec.obs_dim, learning.act_dim
     row_dim = 2 * expected_obs + own_dim + 3
     rows = np.zeros((k, row_dim), dtype=np.float32)
     x = np.zeros((k, expected_obs), dtype=np.float32)  # the players' observation (and value)
+    stage = np.zeros(k * (row_dim + expected_obs), dtype=np.float32)
+    staged_rows = stage[: k * row_dim].reshape(k, row_dim)
+    staged_x = stage[k * row_dim :].reshape(k, expected_obs)
     at_reward = expected_obs + own_dim
     nx = rows[:, at_reward + 1 : at_reward + 1 + expected_obs]
     powers = gamma ** np.arange(steps + 1)  # gamma**t for the discounted returns
@@ -125,12 +140,12 @@ def run_phase(
     ep_return, ep_discounted, ep_t = np.zeros(k), np.zeros(k), np.zeros(k, dtype=np.int64)
     reward = np.empty(k)
     ended = np.zeros(k, dtype=bool)
+    x[:, :obs_dim] = obs
+    if value is not None:
+        x[:, obs_dim] = value
+    x_t = upload(x, device)
     for t in range(steps):
-        x[:, :obs_dim] = obs
-        if value is not None:
-            x[:, obs_dim] = value
         rows[:, :expected_obs] = x
-        x_t = torch.from_numpy(x).to(device)
         warm = uniform_warmup and learning.warming_up()
         a_p = protagonist.act(x_t, noise_p[:, t])
         if warm and learning is protagonist:
@@ -144,7 +159,7 @@ def run_phase(
         e_p, e_a = (a_p, a_a) if transform is None else transform(x_t, a_p, a_a, slot)
         if store_executed:
             own = e_p if learning is protagonist else e_a
-        host = torch.cat([own, e_p] + ([] if e_a is None else [e_a]), dim=1).cpu().numpy()
+        host = download(torch.cat([own, e_p] + ([] if e_a is None else [e_a]), dim=1))
         rows[:, expected_obs:at_reward] = host[:, :own_dim]
         executed = host[:, own_dim:].astype(np.float64)
         e_p_np = executed[:, : e_p.shape[1]]
@@ -161,14 +176,12 @@ def run_phase(
         nx[:, :obs_dim] = next_obs
         if value is not None:
             nx[:, obs_dim] = value
-        learning.observe(torch.from_numpy(rows.copy()).to(device))
+        staged_rows[:] = rows
 
         ep_return += reward
         ep_discounted += powers[ep_t] * reward
         ep_t += 1
         obs = next_obs
-        if not ended.any():
-            continue
         for i in np.flatnonzero(ended):
             v = float("nan") if value is None else float(value[i])
             result.values[i].append(v)
@@ -185,4 +198,14 @@ def run_phase(
                 rows[i, -1] = temperatures[i, n]
                 ep_return[i] = ep_discounted[i] = 0.0
                 ep_t[i] = 0
+        if t + 1 == steps:
+            learning.observe(upload(staged_rows, device))
+            break
+        x[:, :obs_dim] = obs
+        if value is not None:
+            x[:, obs_dim] = value
+        staged_x[:] = x
+        up = upload(stage, device)
+        learning.observe(up[: k * row_dim].view(k, row_dim))
+        x_t = up[k * row_dim :].view(k, expected_obs)
     return result

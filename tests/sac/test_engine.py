@@ -162,3 +162,29 @@ def test_a_seed_trains_identically_alone_and_inside_a_batch():
     # and the other seeds really are different
     assert not torch.equal(batch_p.actor.net.layers[0].weight[0],
                            batch_p.actor.net.layers[0].weight[1])
+
+
+def test_one_transfer_each_way_per_step_for_the_whole_group(monkeypatch):
+    from qarl_bench.sac import engine
+
+    counts = {"up": 0, "down": 0}
+    real_upload, real_download = engine.upload, engine.download
+
+    def upload(array, device):
+        counts["up"] += 1
+        return real_upload(array, device)
+
+    def download(tensor):
+        counts["down"] += 1
+        return real_download(tensor)
+
+    monkeypatch.setattr(engine, "upload", upload)
+    monkeypatch.setattr(engine, "download", download)
+    envs, prot, adv, rngs = _setup([0, 1, 2], obs_extra=1, horizon=10, escape=0.9, dt=0.6)
+    result = run_phase(envs, protagonist=prot, adversary=adv, learner="adversary", episodes=3,
+                       episode_rngs=rngs, values=np.full((3, 3), 0.5))
+    assert sum(map(len, result.returns)) > 9  # early terminations restarted episodes mid-phase
+    # both players act on one upload of the observations, their actions come down together, and
+    # the step's transitions travel up with the next step's observations (the first step's
+    # observations alone, the last step's transitions alone)
+    assert counts == {"up": 31, "down": 30} and adv.stored == 30
