@@ -1,6 +1,7 @@
 """Learning quality of the batched SAC, and of RARL and QARL, on dm_control cartpole-swingup.
 
     python benchmarks/learning_sac.py sac [--steps 60000] [--seeds 0 1]     # ~20+ min on one core
+    python benchmarks/learning_sac.py sac --update fused [--device cuda] [--json out.json]
     python benchmarks/learning_sac.py qarl --iterations 20 [--seeds 0 1]    # the paper's settings
     python benchmarks/learning_sac.py rarl --iterations 20
     python benchmarks/learning_sac.py updates [--k 1 4] [--seconds 4]       # gradient steps per s
@@ -22,9 +23,11 @@ and, for QARL, the curriculum (Gamma shape k and mean temperature).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 from functools import partial
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -58,7 +61,8 @@ def _eval_seeds(k: int, n: int, point: int) -> np.ndarray:
 def run_sac(args) -> None:
     from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
 
-    settings = {**SB3_LIKE, **(QUICK if args.quick else {}), "precision": args.precision}
+    settings = {**SB3_LIKE, **(QUICK if args.quick else {}), "precision": args.precision,
+                "update": args.update}
     params = SACAlgorithmParams(**settings)
     episodes = max(1, args.eval_every // args.horizon)
     iterations = max(1, args.steps // (episodes * args.horizon))
@@ -84,6 +88,13 @@ def run_sac(args) -> None:
     print(f"return at {steps} env steps (deterministic, 5 episodes): "
           + ", ".join(f"seed {s} {r:.1f}" for s, r in zip(args.seeds, returns, strict=True))
           + f"; mean {returns.mean():.1f} (target >= 700 at 60000)")
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "task": TASK, "algorithm": "sac", "seeds": args.seeds, "env_steps": steps,
+            "device": args.device, "update": args.update, "precision": args.precision,
+            "returns": [float(r) for r in returns], "mean": float(returns.mean()),
+            "target": 700.0, "met": bool(returns.mean() >= 700.0) if steps >= 60_000 else None,
+            "wall_s": time.perf_counter() - start}, indent=1))
 
 
 def run_adversarial(args) -> None:
@@ -93,7 +104,7 @@ def run_adversarial(args) -> None:
     else:
         from qarl_bench.builtins.rarl import RARLAgent as Agent
         from qarl_bench.builtins.rarl import RARLParams as Params
-    settings = {**(QUICK if args.quick else {}), "precision": args.precision}
+    settings = {**(QUICK if args.quick else {}), "precision": args.precision, "update": args.update}
     params = Params(**settings)
     ctx = _context(args.seeds, args.iterations, args.episodes, args.horizon, args.device)
     agent = Agent(params, ctx)  # QARL builds its default curriculum, self-paced-gamma
@@ -154,6 +165,10 @@ def main(argv=None) -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
                         help="sac/qarl/rarl: bf16 autocast in the updates (the learning check for bf16)")
+    parser.add_argument("--update", choices=["eager", "fused"], default="eager",
+                        help="sac/qarl/rarl: the gradient step's path (fused: the learning check "
+                        "of update: fused, a CUDA graph on cuda)")
+    parser.add_argument("--json", default=None, help="sac: write the final returns here")
     parser.add_argument("--k", type=int, nargs="+", default=[1, 4], help="updates: batch sizes")
     parser.add_argument("--seconds", type=float, default=4.0, help="updates: time per figure")
     parser.add_argument("--quick", action="store_true",
