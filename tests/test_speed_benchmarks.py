@@ -31,6 +31,29 @@ def test_bare_rates_every_k_in_interleaved_rounds():
     assert 0 < out["flops"]["1"]["share_of_peak"] < 2
 
 
+def test_bare_times_eager_and_fused_in_the_same_rounds():
+    out = speed_bare.bare(ks=[1, 2], hidden=[16, 16], rounds=2, window=0.02, batch_size=16,
+                          updates=["eager", "fused"])
+    assert out["seed_updates_per_s"] is out["by_update"]["eager"]
+    for figures in out["by_update"]["fused"].values():
+        assert figures["cpu"] > 0 and 0 < figures["share_of_peak"] < 2
+
+
+def test_report_gives_the_fused_figures_and_their_targets():
+    results = _fake_results()
+    results["sac K=1 fused"] = {"seed_steps_per_s": {"cpu": 90.0, "wall": 90.0}}
+    results["bare 3x256 fp32"] = {
+        "seed_updates_per_s": {"8": {"cpu": 50.0, "wall": 50.0, "cpu_best": 50.0}},
+        "by_update": {"fused": {"8": {"cpu": 55.0, "share_of_peak": 0.7}}}}
+    text, rows = bench_run.report(results, {"cpu": "test", "cores": 2, "torch": "x",
+                                            "capability": "x"})
+    verdicts = {name: ok for name, _, ok in rows}
+    assert verdicts["bare 3x256 K=8 fused >= 85% of peak"] is False
+    assert verdicts["SAC K=1 fused >= 1.2x SBX"] is True  # 90 / 70
+    assert "K=8: 55.0 (1.10 x eager, 70% of peak)" in text
+    assert _verdicts(_fake_results())["SAC K=1 fused >= 1.2x SBX"] is None  # not measured
+
+
 def test_update_flops_count_the_products_of_one_update():
     player = speed_bare.make_player(1, [16, 16], batch_size=8)
     b, o, a, h = 8, speed_bare.OBS_DIM, speed_bare.ACT_DIM, 16
