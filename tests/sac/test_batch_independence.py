@@ -13,6 +13,7 @@ ALGORITHMS = {
     "sac": f"{{name: sac, params: {{{SMALL}}}}}",
     "sac-tanh": f"{{name: sac, label: sac-tanh, params: {{{SMALL}, activation: tanh}}}}",
     "sac-elu": f"{{name: sac, label: sac-elu, params: {{{SMALL}, activation: elu}}}}",
+    "sac-fused": f"{{name: sac, label: sac-fused, params: {{{SMALL}, update: fused}}}}",
     "rarl": f"{{name: rarl, params: {{{SMALL}}}}}",
     "qarl": f"{{name: qarl, curriculum: c, params: {{{SMALL}}}}}",
     "force-curriculum": f"{{name: force-curriculum, curriculum: c, params: {{{SMALL}}}}}",
