@@ -8,12 +8,12 @@
 Measurements (each in processes of its own, one torch thread each, at most ``--jobs`` at a time):
 
 - ``bare``: the SAC update alone, seed-updates/s for K = 1, 2, 4, 8 (2 x 256, fp32), K = 1, 8 in bf16
-  and K = 1, 4, 8 with the paper's 3 x 256 networks (``speed_bare.py``), fp32 with ``update: eager``
-  and ``update: fused`` in the same rounds;
+  and K = 1, 4, 8 with the paper's 3 x 256 networks (``speed_bare.py``), fp32 with ``update: eager``,
+  ``fused`` and ``compiled`` in the same rounds;
 - ``training``: qarl-bench SAC and QARL (both players) on cheetah-run at one gradient step per env
   step, K = 1 and K = 8 (``speed_training.py``);
 - ``peer``: Stable-Baselines3 SAC and SBX SAC (its JAX port, one XLA thread) on the same task with
-  the same settings, in one process with qarl-bench SAC at K = 1 and 8 (eager and fused),
+  the same settings, in one process with qarl-bench SAC at K = 1 and 8 (eager, fused, compiled),
   alternating episode by episode;
 - ``paper``: QARL at the paper's settings on cartpole-swingup, K = 1 and K = 8, throughput and
   resident memory over at least 50,000 gradient steps (``speed_paper.py``);
@@ -80,16 +80,17 @@ def plan(only: set[str], bf16: bool = True) -> list[list[Job]]:
     throughput = []
     if "bare" in only:
         throughput += [Job("bare 2x256 fp32", "speed_bare.py", "bare",
-                           {"ks": [1, 2, 4, 8], "updates": ["eager", "fused"]})]
+                           {"ks": [1, 2, 4, 8], "updates": ["eager", "fused", "compiled"]})]
     if "peer" in only or "training" in only:
         # SB3 and qarl-bench SAC at K = 1 and 8 alternate in one process: the ratios' figures
         throughput += [Job("sac side by side", "speed_training.py", "side_by_side",
                            {"with_sb3": "peer" in only, "with_sbx": "peer" in only,
-                            "bf16_ks": [1, 8] if bf16 else [], "fused_ks": [1, 8]})]
+                            "bf16_ks": [1, 8] if bf16 else [], "fused_ks": [1, 8],
+                            "compiled_ks": [1, 8]})]
     if "bare" in only:
         throughput += [
             Job("bare 3x256 fp32", "speed_bare.py", "bare",
-                {"ks": [1, 4, 8], "hidden": [256] * 3, "updates": ["eager", "fused"]}),
+                {"ks": [1, 4, 8], "hidden": [256] * 3, "updates": ["eager", "fused", "compiled"]}),
             Job("bare 2x256 bf16", "speed_bare.py", "bare", {"ks": [1, 8], "precision": "bf16"}),
         ]
     if "training" in only:
@@ -193,12 +194,15 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
                     peak = results[name]["matmul_peak"]["best"]
                     lines.append(f"  {'':<10} share of the matmul peak ({peak:.1f} GFLOP/s, one thread): "
                                  + "  ".join(f"K={k}: {v:.0%}" for k, v in shares.items()))
-                fused = results[name].get("by_update", {}).get("fused") if _ok(results[name]) else None
-                if fused:
-                    lines.append(f"  {'fused':<10} " + "  ".join(
-                        f"K={k}: {_fmt(f['cpu'])} ({_fmt(_ratio(f['cpu'], _bare(results, name, k)), 2)} x"
-                        f" eager, {f['share_of_peak']:.0%} of peak)" for k, f in fused.items()))
-    training = [n for n in ("sac K=1", "sac K=8", "sac K=1 fused", "sac K=8 fused", "sac K=1 bf16",
+                for update in ("fused", "compiled"):
+                    fused = (results[name].get("by_update", {}).get(update)
+                             if _ok(results[name]) else None)
+                    if fused:
+                        lines.append(f"  {update:<10} " + "  ".join(
+                            f"K={k}: {_fmt(f['cpu'])} ({_fmt(_ratio(f['cpu'], _bare(results, name, k)), 2)}"
+                            f" x eager, {f['share_of_peak']:.0%} of peak)" for k, f in fused.items()))
+    training = [n for n in ("sac K=1", "sac K=8", "sac K=1 fused", "sac K=8 fused", "sac K=1 compiled",
+                            "sac K=8 compiled", "sac K=1 bf16",
                             "sac K=8 bf16", "qarl K=1", "qarl K=8")
                 if _train(results, n) is not None]
     if training or sb3 is not None:
@@ -307,13 +311,14 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
     share1 = _shares(results, "bare 2x256 fp32").get(1)
     check("bare update K=1 >= 80% of peak", share1, 0.8,
           "-" if share1 is None else f"{share1:.0%} of the one-thread matmul peak")
-    fused3 = results.get("bare 3x256 fp32")
-    fused3 = fused3.get("by_update", {}).get("fused", {}).get("8") if _ok(fused3) else None
-    share8 = None if fused3 is None else fused3["share_of_peak"]
-    check("bare 3x256 K=8 fused >= 85% of peak", share8, 0.85,
-          "-" if share8 is None else f"{share8:.0%} of the one-thread matmul peak")
-    f1 = _train(results, "sac K=1 fused")
-    check("SAC K=1 fused >= 1.2x SBX", _ratio(f1, sbx), 1.2, f"{_fmt(_ratio(f1, sbx), 2)} x")
+    for update in ("fused", "compiled"):
+        r3 = results.get("bare 3x256 fp32")
+        r3 = r3.get("by_update", {}).get(update, {}).get("8") if _ok(r3) else None
+        share8 = None if r3 is None else r3["share_of_peak"]
+        check(f"bare 3x256 K=8 {update} >= 85% of peak", share8, 0.85,
+              "-" if share8 is None else f"{share8:.0%} of the one-thread matmul peak")
+        f1 = _train(results, f"sac K=1 {update}")
+        check(f"SAC K=1 {update} >= 1.2x SBX", _ratio(f1, sbx), 1.2, f"{_fmt(_ratio(f1, sbx), 2)} x")
     if _ok(fw):
         # the verdict is for a trial of the paper's length when the fixed and per-iteration costs
         # were both measured (full run), else for the short trial that was run (--quick)

@@ -16,6 +16,10 @@ step as a CUDA graph over static buffers: the batch indices and noise are drawn 
 from each member's own generators and copied into those buffers, and Adam runs in its capturable form
 (step counts on the device). When capture fails the update stays fused and eager, and the log says
 why. ``capturable=True`` runs that same graph body on any device, which is how the CPU tests check it.
+
+``update: compiled`` is that graph body compiled whole by ``torch.compile`` (inductor; on CPU with
+its C++ wrapper, on CUDA with its own CUDA graphs): the first steps compile it (minutes on a loaded
+core), then it runs without Python between kernels.
 """
 
 from __future__ import annotations
@@ -142,12 +146,20 @@ def _critic_input(obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
 class FusedUpdate:
     """``SAC.update`` for ``update: fused``: the same losses and optimiser, gradients written out."""
 
-    def __init__(self, player: SAC, *, capturable: bool | None = None):
+    def __init__(self, player: SAC, *, capturable: bool | None = None, compiled: bool = False):
         if player.bf16:
-            raise ValueError("update: fused runs fp32 only (precision: bf16 needs update: eager)")
+            raise ValueError(f"update: {player.params.update} runs fp32 only (precision: bf16 needs "
+                             "update: eager)")
         self.player = player
-        self.graphs_wanted = graphs_available(player.device)
-        self.capturable = self.graphs_wanted if capturable is None else capturable
+        self.graphs_wanted = graphs_available(player.device) and not compiled
+        self.capturable = self.graphs_wanted or compiled if capturable is None else capturable
+        if compiled:
+            # One compiled region for the whole step: no autograd graph to compile (the backward is
+            # written out) and no host synchronisation in it (capturable Adam); inductor's C++
+            # wrapper calls the kernels without Python. On CUDA inductor replays it as CUDA graphs.
+            options = ({"triton.cudagraphs": True} if player.device.type == "cuda"
+                       else {"cpp_wrapper": True})
+            self.step = torch.compile(self.step, dynamic=False, options=options)
         self._graphs: dict[bool, tuple[torch.cuda.CUDAGraph, dict[str, torch.Tensor]]] = {}
         self._static: tuple[torch.Tensor, torch.Tensor] | None = None
         self.fallback: str | None = None  # why the CUDA graph is not used, once capture failed
