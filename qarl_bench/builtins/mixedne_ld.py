@@ -23,6 +23,10 @@ class MixedNEParams(SACParams):
     The SAC fields actor_lr, temperature_lr, initial_temperature and target_entropy do not apply.
     """
 
+    update: Literal["eager"] = added_option(
+        "eager", "how the gradient step runs: eager only (MixedNE-LD's own SGLD update has no fused "
+        "or compiled form)"
+    )
     delta: float = Field(0.1, ge=0, le=1, description="share of the adversary in the executed action")
     exploration: NonNegativeFloat = Field(
         0.1, description="std of the Gaussian noise on the executed action in training (and of a "

@@ -150,3 +150,13 @@ def test_compiled_keeps_batch_independence_and_follows_fused():
     _train(fused, 8)
     for a, b in zip(_state(fused), _state(batched), strict=True):
         torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-6)
+
+
+def test_mixedne_ld_has_no_fused_update():
+    from pydantic import ValidationError
+
+    from qarl_bench.builtins.mixedne_ld import MixedNEParams
+
+    assert "update" not in MixedNEParams().model_dump(mode="json")
+    with pytest.raises(ValidationError, match="'eager'"):
+        MixedNEParams(update="fused")  # its own SGLD update would ignore it
