@@ -8,12 +8,13 @@
 Measurements (each in processes of its own, one torch thread each, at most ``--jobs`` at a time):
 
 - ``bare``: the SAC update alone, seed-updates/s for K = 1, 2, 4, 8 (2 x 256, fp32), K = 1, 8 in bf16
-  and K = 1, 4, 8 with the paper's 3 x 256 networks (``speed_bare.py``), fp32 with ``update: eager``,
-  ``fused`` and ``compiled`` in the same rounds;
+  and K = 1, 4, 8 with the paper's 3 x 256 networks (``speed_bare.py``), fp32 with ``update: eager``
+  and ``fused`` and the fused step compiled whole (``compiled``, not a suite option) in the same
+  rounds;
 - ``training``: qarl-bench SAC and QARL (both players) on cheetah-run at one gradient step per env
   step, K = 1 and K = 8 (``speed_training.py``);
 - ``peer``: Stable-Baselines3 SAC and SBX SAC (its JAX port, one XLA thread) on the same task with
-  the same settings, in one process with qarl-bench SAC at K = 1 and 8 (eager, fused, compiled),
+  the same settings, in one process with qarl-bench SAC at K = 1 and 8 (eager and fused),
   alternating episode by episode;
 - ``paper``: QARL at the paper's settings on cartpole-swingup, K = 1 and K = 8, throughput and
   resident memory over at least 50,000 gradient steps (``speed_paper.py``);
@@ -85,8 +86,7 @@ def plan(only: set[str], bf16: bool = True) -> list[list[Job]]:
         # SB3 and qarl-bench SAC at K = 1 and 8 alternate in one process: the ratios' figures
         throughput += [Job("sac side by side", "speed_training.py", "side_by_side",
                            {"with_sb3": "peer" in only, "with_sbx": "peer" in only,
-                            "bf16_ks": [1, 8] if bf16 else [], "fused_ks": [1, 8],
-                            "compiled_ks": [1, 8]})]
+                            "bf16_ks": [1, 8] if bf16 else [], "fused_ks": [1, 8]})]
     if "bare" in only:
         throughput += [
             Job("bare 3x256 fp32", "speed_bare.py", "bare",
@@ -201,8 +201,7 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
                         lines.append(f"  {update:<10} " + "  ".join(
                             f"K={k}: {_fmt(f['cpu'])} ({_fmt(_ratio(f['cpu'], _bare(results, name, k)), 2)}"
                             f" x eager, {f['share_of_peak']:.0%} of peak)" for k, f in fused.items()))
-    training = [n for n in ("sac K=1", "sac K=8", "sac K=1 fused", "sac K=8 fused", "sac K=1 compiled",
-                            "sac K=8 compiled", "sac K=1 bf16",
+    training = [n for n in ("sac K=1", "sac K=8", "sac K=1 fused", "sac K=8 fused", "sac K=1 bf16",
                             "sac K=8 bf16", "qarl K=1", "qarl K=8")
                 if _train(results, n) is not None]
     if training or sb3 is not None:
@@ -317,8 +316,8 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
         share8 = None if r3 is None else r3["share_of_peak"]
         check(f"bare 3x256 K=8 {update} >= 85% of peak", share8, 0.85,
               "-" if share8 is None else f"{share8:.0%} of the one-thread matmul peak")
-        f1 = _train(results, f"sac K=1 {update}")
-        check(f"SAC K=1 {update} >= 1.2x SBX", _ratio(f1, sbx), 1.2, f"{_fmt(_ratio(f1, sbx), 2)} x")
+    f1 = _train(results, "sac K=1 fused")
+    check("SAC K=1 fused >= 1.2x SBX", _ratio(f1, sbx), 1.2, f"{_fmt(_ratio(f1, sbx), 2)} x")
     if _ok(fw):
         # the verdict is for a trial of the paper's length when the fixed and per-iteration costs
         # were both measured (full run), else for the short trial that was run (--quick)

@@ -37,10 +37,14 @@ def make_player(k: int, hidden, precision: str = "fp32", obs_dim: int = OBS_DIM,
     from qarl_bench.sac.learner import SAC, SACParams
 
     params = SACParams(hidden=tuple(hidden), batch_size=batch_size, learning_starts=1,
-                       actor_starts=1, update=update)
+                       actor_starts=1, update="fused" if update == "compiled" else update)
     player = SAC(params, obs_dim=obs_dim, act_dim=act_dim, seeds=list(range(k)),
                  role="protagonist", gamma=0.99, capacity=10_000, precision=precision,
                  device=device)
+    if update == "compiled":  # the fused step compiled whole: timed, not a suite option
+        from qarl_bench.sac.fused import FusedUpdate
+
+        player._fused = FusedUpdate(player, compiled=True)
     generator = torch.Generator().manual_seed(0)
     if player.device.type == "cpu":
         player.buffer.data.normal_(generator=generator)

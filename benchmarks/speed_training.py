@@ -3,7 +3,7 @@ QARL (both players), and the peers, Stable-Baselines3's SAC and SBX's (its JAX p
 settings.
 
     python benchmarks/speed_training.py side_by_side [--quick] [ks=[1,8]] [bf16_ks=[8]] [with_sb3=false]
-        [with_sbx=false] [fused_ks=[1,8]] [compiled_ks=[1]]
+        [with_sbx=false] [fused_ks=[1,8]]
     python benchmarks/speed_training.py sac  [--quick] [k=8]      # one K alone
     python benchmarks/speed_training.py qarl [--quick] [k=8]
 
@@ -17,8 +17,7 @@ the self-paced curriculum, the protagonist learns its own.
 The clock covers only steps at which the learner updates, after learning started: whole
 ``train_iteration`` calls (everything the agent does) and SB3's or SBX's ``learn`` continued for one
 episode. ``side_by_side`` alternates SB3, SBX and qarl-bench SAC at each K in one process, window by
-window (``fused_ks``, ``compiled_ks``: qarl-bench SAC with ``update: fused`` or ``compiled`` at those
-K, in the same rounds; the compiled update compiles in the untimed warm-up). SBX runs
+window (``fused_ks``: qarl-bench SAC with ``update: fused`` at those K, in the same rounds). SBX runs
 on JAX's CPU backend with one compute thread (``speed_common``); its update is
 compiled by XLA once, before the timed windows.
 Figures are seed-steps per second: env steps summed over the K seeds.
@@ -130,7 +129,7 @@ def _peer_model(peer: str, horizon: int, learning_starts: int):
 
 def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: int | None = None,
                  overrides: dict | None = None, bf16_ks=(), with_sbx: bool = False,
-                 fused_ks=(), compiled_ks=()) -> dict:
+                 fused_ks=()) -> dict:
     """SB3 SAC, SBX SAC and qarl-bench SAC at each K in one process, in interleaved windows of one episode
     (500 env steps per seed), so that whatever load the machine carries falls on all alike; each
     figure is the median over ``rounds`` windows."""
@@ -151,7 +150,7 @@ def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: 
         model.learn(warm * horizon + horizon)  # the warm-up, then an episode that compiles SBX's update
         windows[f"{peer} sac"] = (1, lambda model=model: model.learn(horizon, reset_num_timesteps=False))
     runs = ([(k, "fp32", "eager") for k in ks] + [(k, "bf16", "eager") for k in bf16_ks]
-            + [(k, "fp32", "fused") for k in fused_ks] + [(k, "fp32", "compiled") for k in compiled_ks])
+            + [(k, "fp32", "fused") for k in fused_ks])
     for k, precision, update in runs:
         params = SACAlgorithmParams(**{**settings, "update": update}, precision=precision)
         agent = SACAgent(params, _context(k, warm + rounds, 1, horizon))

@@ -17,9 +17,11 @@ from each member's own generators and copied into those buffers, and Adam runs i
 (step counts on the device). When capture fails the update stays fused and eager, and the log says
 why. ``capturable=True`` runs that same graph body on any device, which is how the CPU tests check it.
 
-``update: compiled`` is that graph body compiled whole by ``torch.compile`` (inductor; on CPU with
-its C++ wrapper, on CUDA with its own CUDA graphs): the first steps compile it (minutes on a loaded
-core), then it runs without Python between kernels.
+``FusedUpdate(player, compiled=True)`` is that graph body compiled whole by ``torch.compile``
+(inductor; on CPU with its C++ wrapper, on CUDA with its own CUDA graphs). It is not a suite option:
+on CPU inductor's vectorised kernels round a member's numbers differently with K (3e-8 after 8 steps,
+tests/sac/test_fused.py), which breaks batch independence; the benchmarks time it
+(``speed_bare.py ... updates='["eager","compiled"]'``).
 """
 
 from __future__ import annotations
@@ -148,8 +150,7 @@ class FusedUpdate:
 
     def __init__(self, player: SAC, *, capturable: bool | None = None, compiled: bool = False):
         if player.bf16:
-            raise ValueError(f"update: {player.params.update} runs fp32 only (precision: bf16 needs "
-                             "update: eager)")
+            raise ValueError("update: fused runs fp32 only (precision: bf16 needs update: eager)")
         self.player = player
         self.graphs_wanted = graphs_available(player.device) and not compiled
         self.capturable = self.graphs_wanted or compiled if capturable is None else capturable

@@ -173,10 +173,10 @@ class SAC:
         self._logs: dict[str, torch.Tensor] = {}
         self._log_counts: dict[str, int] = {}
         self._fused = None
-        if params.update != "eager":
+        if params.update == "fused":
             from qarl_bench.sac.fused import FusedUpdate
 
-            self._fused = FusedUpdate(self, compiled=params.update == "compiled")
+            self._fused = FusedUpdate(self)
 
     # --- acting ------------------------------------------------------------------------------------
     def autocast(self) -> contextlib.AbstractContextManager:

@@ -47,12 +47,11 @@ class SACParams(Params):
     device: str | None = Field(
         None, description="torch device, e.g. 'cuda' (None: the host's choice for the trial)"
     )
-    update: Literal["eager", "fused", "compiled"] = added_option(
-        "eager", "how the gradient step runs: 'eager' (autograd, today's numbers to the bit), "
-        "'fused' (gradients written out without autograd; on CUDA captured as a CUDA graph, fused "
-        "without a graph where capture fails) or 'compiled' (the fused step compiled whole by "
-        "torch.compile; minutes of compiling first). fused and compiled are fp32 only and agree "
-        "with eager to rounding, so they change numbers and enter the trial id"
+    update: Literal["eager", "fused"] = added_option(
+        "eager", "how the gradient step runs: 'eager' (autograd, today's numbers to the bit) or "
+        "'fused' (gradients written out without autograd, fp32 only; on CUDA captured as a CUDA "
+        "graph, fused without a graph where capture fails; agrees with eager to rounding, so it "
+        "changes numbers and enters the trial id)"
     )
     precision: Literal["fp32", "bf16"] | None = Field(
         None, description="bf16 runs the networks under autocast (None: the host's choice)"
