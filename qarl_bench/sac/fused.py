@@ -187,8 +187,9 @@ class FusedUpdate:
         static_index.copy_(index)
         static_noise.copy_(noise)
         if actor not in self._graphs:
+            warm: list[dict[str, torch.Tensor]] = []
             try:
-                self._graphs[actor] = self._capture(actor)
+                graph, outputs = self._capture(actor, warm)
             except Exception as exc:  # noqa: BLE001 - any capture failure falls back, said in the log
                 self.fallback = f"{type(exc).__name__}: {exc}"
                 log.warning("%s: CUDA graph capture of the fused update failed (%s); the update "
@@ -196,25 +197,32 @@ class FusedUpdate:
                 self._graphs.clear()
                 if torch.cuda.is_available():
                     torch.cuda.synchronize()
-                return self.step(index, noise, actor)
+                # the warm step, when it ran, was this call's update
+                return warm[0] if warm else self.step(index, noise, actor)
+            self._graphs[actor] = (graph, outputs)
+            return warm[0]  # this call's update is the warm step that preceded the capture
         graph, outputs = self._graphs[actor]
         graph.replay()
         return {name: value.clone() for name, value in outputs.items()}
 
-    def _capture(self, actor: bool) -> tuple[torch.cuda.CUDAGraph, dict[str, torch.Tensor]]:
+    def _capture(self, actor: bool, warm: list[dict[str, torch.Tensor]]
+                 ) -> tuple[torch.cuda.CUDAGraph, dict[str, torch.Tensor]]:
         # The first step runs uncaptured on a side stream: it creates the optimiser state, and what
-        # it computes is this update's own result (capture itself does not run the kernels).
+        # it computes is this update's own result (capture itself does not run the kernels); its
+        # logs go to ``warm``.
         static_index, static_noise = self._static
         stream = torch.cuda.Stream()
         stream.wait_stream(torch.cuda.current_stream())
         with torch.cuda.stream(stream):
-            self.step(static_index, static_noise, actor, logs=False)
+            warm.append(self.step(static_index, static_noise, actor))
         torch.cuda.current_stream().wait_stream(stream)
         graph = torch.cuda.CUDAGraph()
         saved = self._snapshot()
-        with torch.cuda.graph(graph):
-            outputs = self.step(static_index, static_noise, actor)
-        self._restore(saved)  # capture recorded the kernels; the state is the warm step's
+        try:
+            with torch.cuda.graph(graph):
+                outputs = self.step(static_index, static_noise, actor)
+        finally:
+            self._restore(saved)  # the state is the warm step's, whatever capture did
         log.info("%s: fused update captured as a CUDA graph (actor step: %s)", self.player.role, actor)
         return graph, outputs
 

@@ -165,3 +165,51 @@ def test_mixedne_ld_has_no_fused_update():
     assert "update" not in MixedNEParams().model_dump(mode="json")
     with pytest.raises(ValidationError, match="'eager'"):
         MixedNEParams(update="fused")  # its own SGLD update would ignore it
+
+
+def test_graph_bookkeeping_with_a_stand_in_for_cuda(monkeypatch):
+    """The capture path on CPU, CUDA replaced by stand-ins whose 'graph' reruns the step on the static
+    buffers: one update per call (the first call's is the warm step; capture's own run is undone),
+    and the numbers of the capturable fused step."""
+    import contextlib
+
+    player, reference = _player("fused"), _player("fused")
+    reference._fused.capturable = player._fused.capturable = True
+    fused = player._fused
+    graphs = []
+
+    class Stream:
+        def wait_stream(self, other):
+            pass
+
+    class Graph:  # records what the step run inside its capture returned, reruns it on replay
+        def __init__(self):
+            graphs.append(self)
+
+        def replay(self):
+            fresh = real_step(*fused._static, self.actor)
+            for name, value in self.outputs.items():
+                value.copy_(fresh[name])
+
+    real_step = fused.step
+
+    def step(index, noise, actor, logs=True):
+        out = real_step(index, noise, actor, logs)
+        for g in graphs:
+            if not hasattr(g, "outputs"):  # the run inside the capture (the warm step precedes it)
+                g.actor, g.outputs = actor, out
+        return out
+
+    monkeypatch.setattr(torch.cuda, "Stream", Stream)
+    monkeypatch.setattr(torch.cuda, "current_stream", Stream)
+    monkeypatch.setattr(torch.cuda, "stream", lambda s: contextlib.nullcontext())
+    monkeypatch.setattr(torch.cuda, "CUDAGraph", Graph)
+    monkeypatch.setattr(torch.cuda, "graph", lambda g: contextlib.nullcontext())
+    monkeypatch.setattr(fused, "step", step)
+    fused.graphs_wanted = True
+    logs = _train(player)
+    assert fused.fallback is None and sorted(fused._graphs) == [False, True]
+    assert player.updates == 12
+    assert logs == _train(reference)
+    for a, b in zip(_state(player), _state(reference), strict=True):
+        assert torch.equal(a, b)
