@@ -528,8 +528,14 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(f"match: trial {verdict.trial} reproduces its stored digests for {verdict.iterations} "
               "iteration(s)")
         return 0
-    print(f"mismatch: trial {verdict.trial} differs from its stored digest at iteration "
-          f"{verdict.mismatch} (of {verdict.iterations} repeated)")
+    if verdict.mismatch is not None:
+        print(f"mismatch: trial {verdict.trial} differs from its stored digest at iteration "
+              f"{verdict.mismatch} (of {verdict.iterations} repeated)")
+        return 1
+    shown = "; ".join(verdict.rows[:5]) + (f"; and {len(verdict.rows) - 5} more"
+                                           if len(verdict.rows) > 5 else "")
+    print(f"mismatch: trial {verdict.trial} reproduces its digests for {verdict.iterations} "
+          f"iteration(s), but {len(verdict.rows)} stored curve row(s) differ from them: {shown}")
     return 1
 
 

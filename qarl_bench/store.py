@@ -143,11 +143,13 @@ class Store:
             if not self.path.exists():
                 raise UserError(f"{self.path}: no run store here")
             self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True)
+            self._check()
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             if not self.path.exists():
                 _create_atomically(self.path)
             self.db = sqlite3.connect(self.path, timeout=30)
+            self._check()  # before anything is written to it
             self.db.execute("PRAGMA journal_mode=WAL")  # garbage or a damaged file fails here
             self.db.execute("PRAGMA synchronous=NORMAL")
             with self.db:
@@ -155,6 +157,24 @@ class Store:
                 _add_columns(self.db)
         self.db.row_factory = sqlite3.Row
         self.db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()  # garbage fails here
+
+    def _check(self) -> None:
+        """A damaged store (``PRAGMA quick_check`` is not ok: a zeroed or torn page) is refused with
+        one line, before anything reads from or writes to it."""
+        try:
+            found = [r[0] for r in self.db.execute("PRAGMA quick_check(3)")]
+        except sqlite3.DatabaseError as exc:
+            if "not a database" in str(exc):  # garbage: not a store at all (said by the caller)
+                raise
+            if exc.__class__ is sqlite3.OperationalError and "malformed" not in str(exc):
+                raise  # locked or busy: no verdict on the file
+            found = [str(exc)]
+        if found != ["ok"]:
+            self.db.close()
+            what = "; ".join(" ".join(f.split()) for f in found)
+            raise UserError(f"{self.path}: the run store is damaged (PRAGMA quick_check: {what}); "
+                            "nothing was written to it: restore it from a copy, or move it away to "
+                            "start the run afresh")
 
     def close(self) -> None:
         self.db.close()

@@ -3,14 +3,17 @@
 Every training iteration stores a digest per trial (its curve numbers and counters, and at each
 checkpoint the group's whole state: parameters, optimiser moments, RNG states). ``verify`` rebuilds the
 trial's group from the stored configurations, trains its first iterations in a scratch folder and
-compares the digests: on the same machine with the same versions they are identical.
+compares the digests: on the same machine with the same versions they are identical. It then checks
+the stored curve rows of those iterations against what their digests were computed from (the retrained
+rows, whose digests matched): a row changed after it was stored (``UPDATE curves SET value=...``), or
+one missing or added, is named.
 """
 
 from __future__ import annotations
 
 import json
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from qarl_bench.errors import UserError
@@ -25,10 +28,12 @@ class Verdict:
     trial: str
     iterations: int
     mismatch: int | None  # the first iteration whose digest differs
+    # stored curve rows that differ from what their (matching) digests were computed from, in words
+    rows: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        return self.mismatch is None
+        return self.mismatch is None and not self.rows
 
 
 def group_of(run_dir: Path, trial_id: str, configs: dict[str, dict]) -> list[Trial]:
@@ -52,6 +57,7 @@ def verify(run_dir: Path, trial_id: str, iterations: int | None = None,
         if trial_id not in configs:
             raise UserError(f"{run_dir}: no trial {trial_id!r} in this run")
         stored = store.digests(trial_id)
+        curve_rows = [r for r in store.rows("curves") if r["trial_id"] == trial_id]
     finally:
         store.close()
     if not stored:
@@ -62,10 +68,17 @@ def verify(run_dir: Path, trial_id: str, iterations: int | None = None,
         raise UserError(f"trial {trial_id}: digests of its first {n} iterations are not all stored")
     trials = group_of(run_dir, trial_id, configs)
     computed: dict[int, str] = {}
+    retrained: dict[tuple[int, str], tuple[str, object]] = {}  # (iteration, column) -> (what, value)
 
     def collect(event: tuple) -> None:
         if event[0] == "digest" and event[1] == trial_id:
             computed[event[2]] = event[3]
+        elif event[0] == "curve" and event[1] == trial_id:
+            _, _, iteration, counters, metrics = event
+            for name, value in metrics.items():
+                retrained[(iteration, name)] = (name, float(value))
+            for name in ("env_steps", "updates"):
+                retrained[(iteration, f"<{name}>")] = (name, counters.get(name))
 
     with tempfile.TemporaryDirectory(prefix="qarl-bench-verify-") as scratch:
         job = GroupJob(trials, Path(scratch), stop_after=n, registry=registry)
@@ -73,4 +86,39 @@ def verify(run_dir: Path, trial_id: str, iterations: int | None = None,
     if not result.ok:
         raise RuntimeError(f"training trial {trial_id} again failed:\n{result.error}")
     mismatch = next((i for i in range(n) if computed.get(i) != stored[i]), None)
-    return Verdict(trial_id, n, mismatch)
+    rows = [] if mismatch is not None else stored_rows_differ(curve_rows, retrained, n)
+    return Verdict(trial_id, n, mismatch, rows)
+
+
+def stored_rows_differ(curve_rows: list[dict], retrained: dict[tuple[int, str], tuple[str, object]],
+                       n: int) -> list[str]:
+    """The stored curve rows of the first ``n`` iterations that differ from the retrained ones, each
+    as 'iteration I metric M: stored X, digest's Y' (the digest hashes the retrained numbers)."""
+    have: dict[tuple[int, str], tuple[str, object]] = {}
+    for r in curve_rows:
+        if r["iteration"] >= n:
+            continue
+        have[(r["iteration"], r["metric"])] = (r["metric"], r["value"])
+        for name in ("env_steps", "updates"):  # one copy per metric row: each must agree
+            key = (r["iteration"], f"<{name}>")
+            if have.get(key, (name, r[name]))[1] != r[name]:
+                have[key] = (name, "several values")
+            else:
+                have[key] = (name, r[name])
+    out = []
+    for key in sorted(set(have) | set(retrained)):
+        iteration = key[0]
+        if key not in have:
+            out.append(f"iteration {iteration} {retrained[key][0]}: not stored")
+        elif key not in retrained:
+            out.append(f"iteration {iteration} {have[key][0]}: stored, not in the digest")
+        elif not _same(have[key][1], retrained[key][1]):
+            out.append(f"iteration {iteration} {have[key][0]}: stored {have[key][1]!r}, "
+                       f"digest's {retrained[key][1]!r}")
+    return out
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(b, float) and b != b:  # NaN: SQLite stores it as NULL
+        return a is None or (isinstance(a, float) and a != a)
+    return a == b

@@ -148,3 +148,26 @@ def test_a_store_that_cannot_be_written_is_one_line_exit_1(tmp_path, monkeypatch
 def test_storage_error_message_names_folder_and_free_space(tmp_path):
     message = str(StorageError.writing(tmp_path, OSError(errno.EROFS, os.strerror(errno.EROFS))))
     assert str(tmp_path) in message and "Read-only file system" in message and "MiB free" in message
+
+
+def test_a_damaged_store_is_refused_in_one_line_and_not_written(tmp_path, capsys):
+    import hashlib
+
+    s = suite(tmp_path)
+    run = tmp_path / "run"
+    assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
+    trial = rows(run, "SELECT id FROM trials")[0][0]
+    path = run / "results.sqlite"
+    (page,), = rows(run, "PRAGMA page_size")
+    data = bytearray(path.read_bytes())
+    data[-page:] = bytes(page)  # the last page zeroed, as a torn write might leave it
+    path.write_bytes(bytes(data))
+    before = hashlib.sha256(path.read_bytes()).hexdigest()
+    capsys.readouterr()
+    for argv in (["run", str(s), "--out", str(run), "--executor", "inline", "--plain"],
+                 ["verify", str(run), "--trial", trial, "--iterations", "1"],
+                 ["report", str(run), "--out", str(tmp_path / "report")]):
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "the run store is damaged (PRAGMA quick_check:" in err[0], argv
+        assert hashlib.sha256(path.read_bytes()).hexdigest() == before, argv
