@@ -199,6 +199,54 @@ def _run_name(run_dir: Path) -> str:
     return path.parent.name if path.is_file() else path.resolve().name
 
 
+class _Cells:
+    """Typed reads of one store's cells: a value of the wrong type (``trials.seed = 'x'``, a
+    ``returns`` that is not a JSON list of numbers) is one line naming the file, the row and the
+    column, exit 2, not an internal error."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def _bad(self, table: str, row: dict[str, Any], column: str, what: str) -> UserError:
+        key = (f"id {row['id']!r}" if table == "trials" else
+               ", ".join(f"{k} {row.get(k)!r}" for k in ("trial_id", "kind", "point", "iteration",
+                                                           "metric") if k in row))
+        return UserError(f"{self.path}: table {table}, row {key}, column {column}: "
+                         f"{row.get(column)!r} is not {what}")
+
+    def integer(self, table: str, row: dict[str, Any], column: str, optional: bool = False):
+        value = row.get(column)
+        if value is None and optional:
+            return None
+        if isinstance(value, int) or (isinstance(value, float) and value.is_integer()):
+            return int(value)
+        raise self._bad(table, row, column, "an integer")
+
+    def number(self, table: str, row: dict[str, Any], column: str, optional: bool = True):
+        value = row.get(column)
+        if value is None and optional:
+            return None
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        raise self._bad(table, row, column, "a number")
+
+    def numbers(self, table: str, row: dict[str, Any], column: str) -> tuple[float, ...]:
+        try:
+            value = json.loads(row.get(column) or "[]")
+        except (TypeError, json.JSONDecodeError):
+            raise self._bad(table, row, column, "a JSON list of numbers") from None
+        if not isinstance(value, list) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise self._bad(table, row, column, "a JSON list of numbers")
+        return tuple(float(v) for v in value)
+
+    def text(self, table: str, row: dict[str, Any], column: str) -> str | None:
+        value = row.get(column)
+        if value is None or isinstance(value, str):
+            return value
+        raise self._bad(table, row, column, "text")
+
+
 def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
     """Read every run store (read only). A trial id found in two runs is read once: the first done
     copy, else the first one."""
@@ -222,14 +270,23 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
             keep = set(current)
             t_rows = [r for r in t_rows if r["id"] in keep]
         fresh = set()
+        cell = _Cells(path)
         for r in t_rows:
+            if not isinstance(r["id"], str):
+                raise UserError(f"{path}: table trials, a row's id is {r['id']!r}, not text")
             rec = TrialRecord(
-                id=r["id"], suite=r["suite"] or "", profile=r["profile"] or "",
-                environment=r["environment"] or "", algorithm=r["algorithm"] or "",
-                curriculum=r["curriculum"] or "", seed=int(r["seed"]), status=r["status"] or "",
-                error=r["error"], env_steps=r["env_steps"], updates=r["updates"],
-                wall_s=r["wall_s"], run=name, started=r["started"], finished=r["finished"],
-                cpu_s=r.get("cpu_s"), config=_config(r["config"]))
+                id=r["id"], suite=cell.text("trials", r, "suite") or "",
+                profile=cell.text("trials", r, "profile") or "",
+                environment=cell.text("trials", r, "environment") or "",
+                algorithm=cell.text("trials", r, "algorithm") or "",
+                curriculum=cell.text("trials", r, "curriculum") or "",
+                seed=cell.integer("trials", r, "seed"), status=cell.text("trials", r, "status") or "",
+                error=r["error"], env_steps=cell.integer("trials", r, "env_steps", optional=True),
+                updates=cell.integer("trials", r, "updates", optional=True),
+                wall_s=cell.number("trials", r, "wall_s"), run=name,
+                started=cell.number("trials", r, "started"),
+                finished=cell.number("trials", r, "finished"),
+                cpu_s=cell.number("trials", r, "cpu_s"), config=_config(r["config"]))
             known = trials.get(rec.id)
             if known is None or (not known.done and rec.done):
                 trials[rec.id] = rec
@@ -240,20 +297,29 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
         for r in e_rows:
             if r["trial_id"] not in fresh:
                 continue
+            mean, std = (cell.number("evaluations", r, c) for c in ("return_mean", "return_std"))
             evaluations.setdefault(r["trial_id"], []).append(EvalRecord(
-                trial_id=r["trial_id"], kind=r["kind"], point=int(r["point"]),
-                parameter_1=r["parameter_1"], value_1=r["value_1"], parameter_2=r["parameter_2"],
-                value_2=r["value_2"], returns=tuple(json.loads(r["returns"] or "[]")),
-                return_mean=float(r["return_mean"]) if r["return_mean"] is not None else np.nan,
-                return_std=float(r["return_std"]) if r["return_std"] is not None else np.nan,
-                episodes=int(r["episodes"] or 0)))
+                trial_id=r["trial_id"], kind=cell.text("evaluations", r, "kind") or "",
+                point=cell.integer("evaluations", r, "point"),
+                parameter_1=cell.text("evaluations", r, "parameter_1"),
+                value_1=cell.number("evaluations", r, "value_1"),
+                parameter_2=cell.text("evaluations", r, "parameter_2"),
+                value_2=cell.number("evaluations", r, "value_2"),
+                returns=cell.numbers("evaluations", r, "returns"),
+                return_mean=np.nan if mean is None else mean, return_std=np.nan if std is None else std,
+                episodes=cell.integer("evaluations", r, "episodes", optional=True) or 0))
         for r in c_rows:
-            if r["trial_id"] in fresh and r["wall_s"] is not None:
-                train_wall[r["trial_id"]] = max(train_wall.get(r["trial_id"], 0.0), float(r["wall_s"]))
-            if r["trial_id"] in fresh and r["value"] is not None:
+            if r["trial_id"] not in fresh:
+                continue
+            wall = cell.number("curves", r, "wall_s")
+            if wall is not None:
+                train_wall[r["trial_id"]] = max(train_wall.get(r["trial_id"], 0.0), wall)
+            value = cell.number("curves", r, "value")
+            if value is not None:
                 curves.setdefault(r["trial_id"], []).append(CurvePoint(
-                    r["trial_id"], int(r["iteration"]), r["env_steps"], r["metric"],
-                    float(r["value"])))
+                    r["trial_id"], cell.integer("curves", r, "iteration"),
+                    cell.integer("curves", r, "env_steps", optional=True),
+                    cell.text("curves", r, "metric") or "", value))
     order = {k: i for i, k in enumerate(KINDS)}
     for rows in evaluations.values():
         rows.sort(key=lambda r: (order.get(r.kind, len(order)), r.kind, r.point))

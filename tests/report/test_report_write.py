@@ -306,3 +306,18 @@ def test_a_metric_over_returns_gets_every_nominal_episode(tmp_path, run_dir):
     assert (2, 3) in seen and (3, 3) in seen  # rarl: one seed failed on walker, one pending on cartpole
     with pytest.raises(UserError, match="over='returns'"):
         write_report([run_dir], tmp_path / "b", {"metric": "worst-episode"}, registry=reg)
+
+
+@pytest.mark.parametrize(("sql", "where"), [
+    ("UPDATE trials SET seed='x' WHERE rowid=1", "table trials, row id '"),
+    ("UPDATE evaluations SET returns='[1, 2' WHERE rowid=1", "table evaluations, row trial_id '"),
+    ("UPDATE curves SET value='high' WHERE rowid=1", "table curves, row trial_id '"),
+])
+def test_a_bad_value_in_the_store_is_one_located_line_exit_2(tmp_path, run_dir, capsys, sql, where):
+    from qarl_bench import cli
+
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        db.execute(sql)
+    assert cli.main(["report", str(run_dir), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"results.sqlite: {where}" in err[0] and " is not " in err[0], err
