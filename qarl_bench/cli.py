@@ -363,8 +363,11 @@ def _calibration(plan):
     """This host's calibration (measured once, a few seconds, then cached); None with a line why."""
     from qarl_bench.run import cost
 
+    def say(line: str) -> None:
+        print(f"qarl-bench: {line}" if "cannot be written" in line else line, file=sys.stderr)
+
     try:
-        return cost.calibration(plan.trials, log=lambda line: print(line, file=sys.stderr))
+        return cost.calibration(plan.trials, log=say)
     except UserError as exc:
         print(f"qarl-bench: {exc}; no cost estimate", file=sys.stderr)
         return None
@@ -380,19 +383,27 @@ def _print_cost(plan, jobs: int | None, seed_batch: int | None, registry) -> Non
     jobs = jobs or default_jobs()
     c = cost.estimate(plan, jobs, cal, seed_batch, registry)
     print(f"estimated cost on this host: {cost.hours(c.cpu_s)} CPU-hours; wall time "
-          f"{cost.duration(c.wall_s)} with --jobs {jobs} (fp32, each seed as if alone in its process: "
-          "an upper bound where seeds train together)")
+          f"{cost.duration(c.wall_s)} with --jobs {jobs} (fp32, each group at its width; "
+          f"{cal.load_words()})")
 
 
-def _confirm(plan, args: argparse.Namespace) -> None:
+def _confirm(plan, args: argparse.Namespace, cal=None, registry=None) -> None:
     """A plan of days, started without --profile (the base suite is usually the full study), runs
-    only when confirmed: --yes, or 'y' on a terminal."""
-    from qarl_bench.run.guard import CONFIRM_ABOVE_CPU_HOURS, cost_words, cpu_hours
+    only when confirmed: --yes, or 'y' on a terminal. Its cost is ``plan``'s estimate (``cal``; the
+    rough fixed rates when this host has no calibration)."""
+    from qarl_bench.run import cost
+    from qarl_bench.run.driver import default_jobs
+    from qarl_bench.run.guard import CONFIRM_ABOVE_CPU_HOURS, cost_words
 
-    if args.yes or args.profile is not None or cpu_hours(plan) <= CONFIRM_ABOVE_CPU_HOURS:
+    if args.yes or args.profile is not None:
+        return
+    cal = cal or cost.rough()
+    jobs = getattr(args, "jobs", None) or default_jobs()
+    estimate = cost.estimate(plan, jobs, cal, getattr(args, "seed_batch", None), registry)
+    if estimate.cpu_s / 3600 <= CONFIRM_ABOVE_CPU_HOURS:
         return
     what = (f"{args.suite} without --profile is the base suite: {len(plan.trials)} trials, "
-            f"estimated {cost_words(plan)}")
+            f"estimated {cost_words(estimate.cpu_s, cal)}")
     if not sys.stdin.isatty():
         raise UserError(f"{what}; not on a terminal to ask: pass --yes to run it, or choose a "
                         "smaller --profile (qarl-bench plan shows each)")
@@ -439,13 +450,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     registry = _registry()  # one registry for the whole run path, resolve to store
     plan = resolve_file(args.suite, args.profile, registry=registry, overrides=args.overrides)
     _warn(plan)
-    _confirm(plan, args)
+    calibration = _calibration(plan)  # one estimate for the guard and the ETA, as plan prints it
+    _confirm(plan, args, calibration, registry)
     out = _run_dir(plan, args)
     summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
                        rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
                        live=False if args.plain else None, live_reporters=tuple(args.live),
                        timeout=args.timeout, max_retries=args.max_retries, registry=registry,
-                       calibration=_calibration(plan), executor_options=options)
+                       calibration=calibration, executor_options=options)
     print(f"{out}: {_summary_words(summary)}")
     if summary.failed and not summary.interrupted:
         print(f"failed trials keep their tracebacks in {out}/results.sqlite and "

@@ -1,10 +1,9 @@
 """What ``run`` checks before it trains anything: what the plan will cost, and whether another run
 folder already holds the same study.
 
-The cost is a rough estimate from the plan's counts (one core, CPU): gradient updates at about 4 ms
-each (benchmarks/README.md: a 2 x 256 seed-update costs at best about 4 ms) and environment steps,
-training and evaluation, at about 0.3 ms each (simulation and the policy's forward pass). It decides
-only whether to ask before a run of days, never anything a trial computes.
+The cost is ``plan``'s estimate (``qarl_bench.run.cost``: this host's calibration, each group at its
+width); without a calibration, the rough fixed rates of ``cost.rough``. It decides only whether to
+ask before a run of days, never anything a trial computes.
 """
 
 from __future__ import annotations
@@ -15,23 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-SECONDS_PER_UPDATE = 4e-3
-SECONDS_PER_ENV_STEP = 3e-4
 CONFIRM_ABOVE_CPU_HOURS = 24.0
 
 
-def cpu_hours(plan: Any) -> float:
-    """The plan's estimated cost in CPU-hours (see the module docstring)."""
-    totals = plan.totals()
-    steps = totals["env_steps"] + totals["eval_env_steps"]
-    return (totals["updates"] * SECONDS_PER_UPDATE + steps * SECONDS_PER_ENV_STEP) / 3600
-
-
-def cost_words(plan: Any) -> str:
-    hours = cpu_hours(plan)
+def cost_words(cpu_s: float, cal: Any) -> str:
+    hours = cpu_s / 3600
     amount = f"{hours:,.1f} CPU-hours" if hours < 48 else f"{hours / 24:,.0f} CPU-days"
-    return (f"about {amount} (at {SECONDS_PER_UPDATE * 1e3:g} ms per gradient update and "
-            f"{SECONDS_PER_ENV_STEP * 1e3:g} ms per env step on one core)")
+    return f"about {amount} ({cal.load_words()})"
 
 
 @dataclass(frozen=True)
