@@ -11,8 +11,10 @@ so a result can never overtake an event. A group that raises is caught inside it
 failed. A worker that dies (killed, out of memory, a crash in native code) is replaced and its group
 retried from its last checkpoint, up to ``GroupJob.max_retries`` times; then only that group fails,
 with the reason. A group running longer than ``GroupJob.timeout`` seconds (counted from its first
-event, so a worker's start-up is not charged to it) is stopped and fails. A worker exits by itself
-within a second when the driver dies.
+event, so a worker's start-up is not charged to it) is stopped and fails; so is one whose worker has
+not started it (no first event) within the same timeout of being sent it (a hang while the worker
+imports the plugins). A worker exits by itself within a second when the driver dies: its watch
+starts before the package's imports (``worker_entry``).
 """
 
 from __future__ import annotations
@@ -29,24 +31,15 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 
 from qarl_bench.registry import default_registry
+from qarl_bench.run import worker_entry
 from qarl_bench.run.worker import GroupJob, GroupResult, run_group
+from qarl_bench.run.worker_entry import PARENT_POLL_S  # noqa: F401 (re-exported)
 
-PARENT_POLL_S = 0.2
 LATE_EVENTS_S = 60.0  # how long a result waits for the events it announced
+_watch_parent = worker_entry.watch_parent
 
 
-def _watch_parent(driver: int) -> None:
-    """Exit as soon as the driver is gone (reparented), even in the middle of a computation."""
-
-    def watch() -> None:
-        while os.getppid() == driver:
-            time.sleep(PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="qarl-bench-parent-watch").start()
-
-
-def _worker_main(conn: Connection, driver: int) -> None:
+def _worker_main(conn: Connection, driver: int, watched: bool = False) -> None:
     """A worker process: groups in, events and results out, until the driver says stop or dies.
 
     The driver's pid comes as an argument, not from ``getppid()`` here: a driver killed while this
@@ -54,7 +47,8 @@ def _worker_main(conn: Connection, driver: int) -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # stop() ends it quietly, even when forked from a CLI
-    _watch_parent(driver)
+    if not watched:  # started through worker_entry.main, the watch runs since before the imports
+        _watch_parent(driver)
     with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
         default_registry()
     while True:
@@ -71,11 +65,49 @@ def _worker_main(conn: Connection, driver: int) -> None:
             os._exit(1)
 
 
+class PluginExit(BaseException):
+    """A group called ``os._exit`` in the driver's process (inline): stopped as a failure instead."""
+
+    def __init__(self, code: int):
+        super().__init__(code)
+        self.code = code
+
+
+@contextlib.contextmanager
+def _no_exit_inline():
+    """While an inline group runs: ``os._exit`` raises PluginExit (the group fails with what it
+    did; the run goes on and stores it), and a fatal signal (a segfault in native code) prints the
+    Python stack of what died before the process ends (``faulthandler``)."""
+    import faulthandler
+    import sys
+
+    real_exit = os._exit
+
+    def refuse(code: int = 0) -> None:
+        if threading.current_thread() is threading.main_thread():
+            raise PluginExit(code)
+        real_exit(code)  # another thread (a parent watch) may still end the process
+
+    was_enabled = faulthandler.is_enabled()
+    os._exit = refuse
+    try:
+        if not was_enabled:
+            with contextlib.suppress(ValueError, OSError, AttributeError):
+                faulthandler.enable(file=sys.__stderr__, all_threads=False)
+        yield
+    finally:
+        os._exit = real_exit
+        if not was_enabled:
+            faulthandler.disable()
+
+
 class InlineExecutor:
     """Runs groups one after another in this process (``--jobs 1`` debugging, tests).
 
-    A timeout is enforced with an alarm signal when this is the main thread; a worker that dies here
-    takes the driver with it, so nothing is retried.
+    A timeout is enforced with an alarm signal when this is the main thread. Nothing is retried: a
+    group that calls ``os._exit`` fails with that reason (the run goes on); one that crashes the
+    process in native code (a segfault) ends it, after the Python stack of what died is printed, and
+    its trials resume on the next run as after any kill.
     """
 
     def __init__(self, jobs: int = 1):
@@ -84,8 +116,12 @@ class InlineExecutor:
     def run(self, jobs: list[GroupJob], on_event: Callable[[tuple], None]
             ) -> Iterator[tuple[GroupJob, GroupResult]]:
         for job in jobs:
-            with _alarm(job.timeout):
-                result = run_group(job, on_event)
+            try:
+                with _alarm(job.timeout), _no_exit_inline():
+                    result = run_group(job, on_event)
+            except PluginExit as exc:
+                result = _failed(job, f"the group called os._exit({exc.code}) (under --executor inline "
+                                      "the run's own process; stored failed, not retried)")
             yield job, result
 
     def stop(self) -> None:
@@ -121,13 +157,14 @@ class _Worker:
     job: GroupJob | None = None
     deaths: int = 0  # deaths of earlier workers on this job
     started: float | None = None  # when the group's first event came (its timeout counts from there)
+    assigned: float = 0.0  # when the group was sent (its worker's start-up has the same timeout)
     received: int = 0  # events of this attempt so far
     result: GroupResult | None = None  # a result waiting for events it announced
     result_at: float = 0.0
 
     def assign(self, job: GroupJob, deaths: int) -> None:
         self.job, self.deaths, self.started = job, deaths, None
-        self.received, self.result = 0, None
+        self.received, self.result, self.assigned = 0, None, time.monotonic()
         self.conn.send(job)
 
     def finish(self) -> tuple[GroupJob, GroupResult]:
@@ -164,7 +201,7 @@ class LocalExecutor:
 
     def _spawn(self) -> _Worker:
         ours, theirs = self.context.Pipe(duplex=True)
-        process = self.context.Process(target=_worker_main, args=(theirs, os.getpid()),
+        process = self.context.Process(target=worker_entry.main, args=(theirs, os.getpid()),
                                        name="qarl-bench-worker", daemon=True)
         process.start()
         theirs.close()  # so that the worker's death reads as end-of-file here
@@ -215,7 +252,8 @@ class LocalExecutor:
     @staticmethod
     def _next_deadline(busy: list[_Worker]) -> float:
         now = time.monotonic()
-        left = [w.started + w.job.timeout - now for w in busy if w.job.timeout and w.started is not None]
+        left = [(w.assigned if w.started is None else w.started) + w.job.timeout - now
+                for w in busy if w.job.timeout]
         return max(0.0, min([1.0, *left]))
 
     def _collect(self, worker: _Worker, on_event: Callable[[tuple], None],
@@ -248,6 +286,13 @@ class LocalExecutor:
                 self._spawn()
             yield job, _failed(job, f"the group ran past its timeout of {job.timeout:g} s and was "
                                     "stopped")
+        elif job.timeout and worker.started is None and now - worker.assigned > job.timeout:
+            self._retire(worker, kill=True)  # it hung while starting (importing the plugins?)
+            if queue:
+                self._spawn()
+            yield job, _failed(job, f"the worker process did not start the group within its timeout "
+                                    f"of {job.timeout:g} s (stuck while starting, e.g. loading the "
+                                    "plugins) and was stopped")
 
     def _died(self, worker: _Worker, on_event: Callable[[tuple], None],
               queue: deque[tuple[GroupJob, int]]) -> Iterator[tuple[GroupJob, GroupResult]]:

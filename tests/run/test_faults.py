@@ -187,3 +187,62 @@ def test_a_killed_driver_leaves_no_process_behind(tmp_path, plugins, moment):
     finally:
         driver.kill()
     wait_until(lambda: not alive(left), f"the processes {left} of the killed driver to exit", timeout=30)
+
+
+def test_a_worker_hanging_while_it_loads_the_plugins_honours_the_timeout(tmp_path, plugins,
+                                                                         monkeypatch):
+    # The worker's import of a plugin never returns: no first event ever comes. The group fails
+    # after its timeout, counted from when it was sent, instead of the run waiting for ever.
+    monkeypatch.setenv("QARL_BENCH_PLUGINS", f"{PLUGINS}{os.pathsep}{PLUGINS.parent / 'plugins_hang'}")
+    monkeypatch.setenv("QARL_BENCH_TEST_HANG", "1")
+    s = write_suite(tmp_path, "[random]")
+    run = tmp_path / "run"
+    start = time.monotonic()
+    summary = run_here(s, run, plugins, executor="local", jobs=1, timeout=8)
+    assert summary.exit_code == 1 and summary.failed == 1
+    (status, error), = rows(run, "SELECT status, error FROM trials")
+    assert status == "failed" and "did not start the group within its timeout of 8 s" in error
+    assert time.monotonic() - start < 120
+
+
+def test_an_inline_plugin_calling_os_exit_fails_its_group_with_a_message(tmp_path, plugins,
+                                                                         monkeypatch):
+    s = write_suite(tmp_path, "[{name: faulty, params: {at: 1, faults: {0: exit}}}]", seeds=2)
+    run = tmp_path / "run"
+    monkeypatch.setenv("QARL_BENCH_TEST_FAULTS", str(tmp_path))
+    summary = run_here(s, run, plugins, executor="inline")
+    assert summary.exit_code == 1 and (summary.done, summary.failed) == (1, 1)
+    status = dict(rows(run, "SELECT seed, status || ': ' || COALESCE(error, '') FROM trials"))
+    assert status[1] == "done: "
+    assert status[0].startswith("failed: the group called os._exit(3) (under --executor inline")
+
+
+def test_an_inline_segfault_says_what_died_and_the_rerun_resumes(tmp_path):
+    import subprocess
+    import sys
+
+    s = write_suite(tmp_path, "[{name: faulty, params: {at: 1, faults: {0: segfault}}}]")
+    run = tmp_path / "run"
+    argv = [sys.executable, "-m", "qarl_bench.cli", "run", str(s), "--out", str(run),
+            "--executor", "inline", "--plain"]
+    crashed = subprocess.run(argv, env=environ(QARL_BENCH_TEST_FAULTS=str(tmp_path)),
+                             capture_output=True, text=True)
+    assert crashed.returncode == -signal.SIGSEGV
+    assert "Segmentation fault" in crashed.stderr and "faults.py" in crashed.stderr, crashed.stderr
+    again = subprocess.run(argv, env=environ(), capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert rows(run, "SELECT status FROM trials") == [("done",)]
+
+
+def test_the_worker_watches_its_driver_before_it_imports_the_package():
+    # What a spawned worker imports before its parent watch starts: the standard library only (the
+    # package's imports take seconds on a loaded host, and a driver killed meanwhile left workers).
+    import subprocess
+    import sys
+
+    code = ("import sys; import qarl_bench.run.worker_entry as e; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('numpy', 'torch', 'pydantic', 'mujoco', 'pluggy', 'yaml') or m in "
+            "('qarl_bench.registry', 'qarl_bench.run.executor', 'qarl_bench.api')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
