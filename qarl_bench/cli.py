@@ -610,6 +610,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"qarl-bench: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C now: still exit 130
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if argv is None:  # the process's command line: it ends now, ignoring further Ctrl-C
+            previous, previous_int = signal.SIG_IGN, signal.SIG_IGN
         print("qarl-bench: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:

@@ -25,7 +25,7 @@ class RunSummary:
     executed: int  # trials handed to a worker in this run
     done: int
     failed: int
-    skipped: int  # already complete before this run
+    skipped: int  # already complete before this run (done; failed ones are counted in failed)
     interrupted: bool = False
 
     @property
@@ -141,9 +141,9 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
             if row["status"] == "done":
                 skip_training.add(t.id)
         todo.append(t)
-    skipped = sum(1 for t in plan.trials if t not in todo)
-    failed_before = sum(1 for t in plan.trials if stored[t.id]["status"] == "failed"
-                        and t not in todo)
+    left = [t for t in plan.trials if t not in todo]
+    failed_before = sum(1 for t in left if stored[t.id]["status"] == "failed")
+    skipped = len(left) - failed_before  # complete before this run (a failed trial is not)
     # A group with a checkpoint resumes as it was formed, whatever batch size this run would choose
     # (another --jobs or --seed-batch): its members already done ride along as passengers, trained
     # from the checkpoint (their numbers are the same, batch mates do not change them) but not stored.
@@ -165,7 +165,7 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
     if not jobs_list:
         return summary
     executor = executor_component.make(jobs, **(executor_options or {}))
-    progress = Progress(total=len(plan.trials), done=skipped - failed_before, live=live, jobs=jobs)
+    progress = Progress(total=len(plan.trials), done=skipped, live=live, jobs=jobs)
     for job in jobs_list:
         first = job.trials[0]
         seeds = ",".join(str(t.seed) for t in job.trials)
@@ -223,13 +223,32 @@ def _run_locked(plan, run_dir, store, jobs, executor_component, rerun_failed, se
                 summary.failed += 0 if result.ok else len(own)
                 progress.group_finished(job.id, len(own), result.ok)
         except KeyboardInterrupt:
-            executor.stop()
-            store.reset_interrupted()
+            with _signals_held():  # a second Ctrl-C while the workers stop: still a clean stop
+                executor.stop()
+                store.reset_interrupted()
             summary.interrupted = True
         except BaseException:
             executor.stop()
             raise
     return summary
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM ignored for the block (main thread only), their handlers restored after;
+    one that came meanwhile is dropped: the run is stopping already."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _all_stored(store: Store, job: GroupJob, result: GroupResult,

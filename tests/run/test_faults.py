@@ -246,3 +246,16 @@ def test_the_worker_watches_its_driver_before_it_imports_the_package():
             "('qarl_bench.registry', 'qarl_bench.run.executor', 'qarl_bench.api')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_the_summary_does_not_count_a_failed_trial_as_complete(tmp_path, plugins, monkeypatch):
+    from qarl_bench.cli import _summary_words
+
+    s = write_suite(tmp_path, "[{name: faulty, params: {at: 1, faults: {1: raise}}}]", seeds=3)
+    run = tmp_path / "run"
+    monkeypatch.setenv("QARL_BENCH_TEST_FAULTS", str(tmp_path))
+    assert run_here(s, run, plugins, executor="inline").failed == 1
+    again = run_here(s, run, plugins, executor="inline")
+    assert (again.executed, again.skipped, again.failed) == (0, 2, 1)
+    assert _summary_words(again) == ("2 already complete, nothing to do; 1 failed before (retry "
+                                     "with --rerun-failed)")

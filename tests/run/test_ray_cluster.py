@@ -377,7 +377,7 @@ def test_killed_driver_and_killed_workers_on_a_two_node_cluster(cluster, referen
 
     assert main(command) == 1  # the failed trial stays failed until --rerun-failed
     again = capsys.readouterr().out
-    assert "2 already complete, nothing to do; 1 failed before (retry with --rerun-failed)" in again
+    assert "1 already complete, nothing to do; 1 failed before (retry with --rerun-failed)" in again
     assert attempts(a) == attempts_a and attempts(b) == attempts_b  # nothing ran: no task started
 
 

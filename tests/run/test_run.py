@@ -242,3 +242,20 @@ def test_planned_updates_equal_the_updates_made(tmp_path):
     made = dict(rows(tmp_path / "runs" / "s-default",
                      "SELECT t.algorithm, t.updates FROM trials t"))
     assert made == planned and all(v > 0 for v in made.values())
+
+
+def test_ctrl_c_pressed_again_while_stopping_still_ends_with_130(tmp_path):
+    s = suite(tmp_path, iterations=100_000, horizon=100, seeds=2)
+    proc = subprocess.Popen([sys.executable, "-m", "qarl_bench.cli", "run", str(s), "--jobs", "2",
+                             "--plain"], cwd=tmp_path, env=env(tmp_path), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    run = tmp_path / "runs" / "s-default"
+    wait_until(lambda: curve_rows(run) > 0, "the first curve rows")
+    while proc.poll() is None:  # Ctrl-C, and again and again while it stops its workers
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.02)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert rows(run, "PRAGMA integrity_check") == [("ok",)]
+    assert set(rows(run, "SELECT status FROM trials")) == {("pending",)}
