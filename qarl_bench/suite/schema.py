@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import re
+import unicodedata
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, NonNegativeInt, PositiveInt, field_validator, model_validator
@@ -42,6 +43,11 @@ def name_problem(text: str) -> str | None:
     return None
 
 
+# Format characters (U+202E right-to-left override, U+200B zero width space, ...), line and
+# paragraph separators, private-use, surrogate and unassigned code points.
+HIDDEN_CATEGORIES = frozenset({"Cf", "Zl", "Zp", "Co", "Cs", "Cn"})
+
+
 def label_problem(text: str) -> str | None:
     """Why ``text`` cannot be a label or id (tables, figures and live folders use it), or None."""
     if not text or text != text.strip():
@@ -50,6 +56,11 @@ def label_problem(text: str) -> str | None:
         return f"at most {MAX_LABEL} characters, got {len(text)}"
     if any(c in text for c in "/\\\t\n\r") or text in (".", ".."):
         return "a label must not hold '/', '\\' or a line break, nor be '.' or '..'"
+    hidden = next((c for c in text if unicodedata.category(c) in HIDDEN_CATEGORIES), None)
+    if hidden is not None:  # it would reorder or hide what tables, figures and terminals show
+        name = unicodedata.name(hidden, "unnamed")
+        return (f"a label must not hold invisible or direction-changing characters "
+                f"(U+{ord(hidden):04X} {name})")
     return None
 
 
