@@ -117,7 +117,16 @@ def build_agent(trials: list[Trial], threads: int = 1, registry: Registry | None
 
 
 class CheckpointError(RuntimeError):
-    pass
+    """A checkpoint that cannot be used: the group fails with this one line, not a traceback."""
+
+
+def _check_owner(path: Path, state: dict[str, Any], job: GroupJob) -> None:
+    """A checkpoint names its group (since it was written with one): another group's is refused."""
+    owner = state.get("group")
+    if owner is not None and owner != job.id:
+        raise CheckpointError(f"{path} is the checkpoint of group {owner}, not of this group "
+                              f"({job.id}); nothing of it was loaded. Put it back where it came from, "
+                              "or delete it to train this group from its start")
 
 
 def _save(path: Path, state: dict[str, Any]) -> None:
@@ -256,6 +265,9 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
         result = _train_and_evaluate(job, counted, log)
     except StorageError as exc:
         result = GroupResult(False, str(exc), [{} for _ in job.trials], fatal=True)
+    except CheckpointError as exc:
+        log.error("group failed: %s", exc)
+        result = GroupResult(False, str(exc), [{} for _ in job.trials])
     except Exception as exc:
         if is_storage_error(exc):
             result = GroupResult(False, str(StorageError.writing(job.folder, exc)),
@@ -286,7 +298,13 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     sent: list[tuple] = []  # every curve and digest event so far: checkpoints keep them, a resume resends
     state = _load(checkpoint)
     if state is not None:
-        agent.load_state_dict(state["agent"])
+        _check_owner(checkpoint, state, job)
+        try:
+            agent.load_state_dict(state["agent"])
+        except Exception as exc:  # noqa: BLE001 - shapes or seeds of another configuration
+            first_line = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise CheckpointError(f"{checkpoint} does not fit this group ({type(exc).__name__}: "
+                                  f"{first_line}); delete it to train the group from its start") from None
         start, wall_offset = state["iteration"] + 1, state["wall_s"]
         cpu_offset = state.get("cpu_s", 0.0)  # checkpoints before CPU time was kept: from here on
         log.info("resumed from checkpoint after iteration %d", state["iteration"])
@@ -328,7 +346,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
                 sent.append(event)
                 emit(event)
         if state is not None and job.stop_after is None:
-            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "rows": sent,
+            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "rows": sent, "group": job.id,
                                "cpu_s": cpu_offset + time.process_time() - cpu0})
         now = time.perf_counter()
         steps = sum(c["env_steps"] for c in counters)

@@ -171,3 +171,24 @@ def test_a_damaged_store_is_refused_in_one_line_and_not_written(tmp_path, capsys
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "the run store is damaged (PRAGMA quick_check:" in err[0], argv
         assert hashlib.sha256(path.read_bytes()).hexdigest() == before, argv
+
+
+def test_another_groups_checkpoint_is_refused_in_one_line(tmp_path):
+    import shutil
+
+    s = suite(tmp_path)
+    s.write_text(s.read_text().replace("seeds: 1", "seeds: 2\nseed_batch: 1"))
+    run = tmp_path / "run"
+    assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
+    (theirs, ours) = sorted((run / "groups").iterdir())
+    shutil.copyfile(theirs / "checkpoint.pt", ours / "checkpoint.pt")
+    victim = next(t.name for t in (run / "trials").iterdir()
+                  if (t / "group.txt").read_text().strip() == ours.name)
+    with sqlite3.connect(run / "results.sqlite") as db:
+        db.execute("UPDATE trials SET status='pending' WHERE id=?", (victim,))
+    summary = run_plan(resolve_file(s), run, executor="inline", live=False)
+    assert summary.exit_code == 1 and summary.failed == 1
+    (error,), = rows(run, f"SELECT error FROM trials WHERE id='{victim}'")
+    assert error.startswith(f"{ours / 'checkpoint.pt'} is the checkpoint of group {theirs.name}, "
+                            f"not of this group ({ours.name})"), error
+    assert "\n" not in error and "Traceback" not in error
