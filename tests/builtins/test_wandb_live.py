@@ -3,6 +3,7 @@
 import json
 import struct
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -32,6 +33,23 @@ def _records(path: Path):
             yield record
 
 
+def _finished(run: Path, n: int, timeout: float = 120.0) -> list[list]:
+    """The records of the run's ``n`` offline files once each holds its exit record: W&B's service
+    process may still be writing a file when ``finish`` returns, on a loaded machine."""
+    deadline = time.monotonic() + timeout
+    while True:
+        files = sorted((run / "wandb").glob("offline-run-*/run-*.wandb"))
+        try:
+            records = [list(_records(f)) for f in files]
+        except Exception:  # noqa: BLE001 - a record half written: not yet
+            records = []
+        if len(files) == n and len(records) == n and all(
+                any(r.WhichOneof("record_type") == "exit" for r in rs) for rs in records):
+            return records
+        assert time.monotonic() < deadline, f"{n} finished offline W&B files after {timeout:.0f} s"
+        time.sleep(0.05)
+
+
 def test_offline_runs_hold_the_stored_curves(tmp_path, monkeypatch):
     from qarl_bench.run.driver import run_plan
     from qarl_bench.store import Store
@@ -54,10 +72,7 @@ def test_offline_runs_hold_the_stored_curves(tmp_path, monkeypatch):
     assert summary.exit_code == 0
     store = Store(run / "results.sqlite", readonly=True)
     trials = {r["id"]: r for r in store.rows("trials")}
-    files = sorted((run / "wandb").glob("offline-run-*/run-*.wandb"))
-    assert len(files) == 2  # one W&B run per trial
-    for f in files:
-        records = list(_records(f))
+    for records in _finished(run, 2):  # one W&B run per trial
         meta = next(r.run for r in records if r.WhichOneof("record_type") == "run")
         config = {i.key: json.loads(i.value_json) for i in meta.config.update}
         trial = trials[config["id"]]
