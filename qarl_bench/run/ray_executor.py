@@ -16,13 +16,17 @@ the retry resumes from the group's last checkpoint (``run_group`` does), and the
 curve rows past it. After the retries the group is stored failed with the reason; the rest goes on.
 A group's attempt that runs past its timeout (``--timeout``, ``budget.timeout``, counted from the
 attempt's start on its worker) is cancelled and stored failed, not retried. Only the driver writes
-the store. A task of a dead driver dies with its job (Ray ends a finished
-job's workers); until it does, it cannot reach the store, and a new driver's token makes it stop at
-its next iteration, so that only the new driver's attempt writes the group's checkpoint.
+the store. The events (curve rows, evaluations, progress) travel through one Ray queue actor; if it
+dies (killed, or its node's OOM killer), the run goes on: every attempt then returns all the rows it
+emitted with its result, and the driver stores them from there. A task of a dead driver dies with
+its job (Ray ends a finished job's workers); until it does, it cannot reach the store, and a new
+driver's token makes it stop at its next iteration, so that only the new driver's attempt writes the
+group's checkpoint.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import socket
@@ -151,16 +155,36 @@ def _group_task(job: GroupJob, events, token: str) -> GroupResult:
     job.folder.mkdir(parents=True, exist_ok=True)
     with open(job.folder / "log.txt", "a") as log:
         log.write(f"ray worker on {host}, pid {pid}\n")
-    events.put(("ray-start", job.id, {"host": host, "pid": pid}))
+    sent: list[tuple] = []  # what this attempt emitted, for the result if the queue dies
+    queue_alive = [True]
+
+    def put(event: tuple) -> None:
+        if event[0] in STORED_EVENTS:
+            sent.append(event)
+        if queue_alive[0]:
+            try:
+                events.put(event)
+            except Exception:  # noqa: BLE001 - the queue's actor died (killed, its node's OOM killer)
+                queue_alive[0] = False
+
+    put(("ray-start", job.id, {"host": host, "pid": pid}))
 
     def emit(event: tuple) -> None:
         if event[0] == "progress" and event[2].get("phase") == "train":
             stale = _run_folder_problem(job.run_dir, token)  # once per iteration, after its checkpoint
             if stale is not None:
                 raise StaleTask(stale)
-        events.put(event)
+        put(event)
 
-    return run_group(job, emit)
+    result = run_group(job, emit)
+    if not queue_alive[0]:
+        result.replay = sent
+    return result
+
+
+# The events that write the store, in the order they were emitted (replayed whole: every one of them
+# is idempotent as a sequence, so those the driver had already received do no harm).
+STORED_EVENTS = ("truncate", "curve", "digest", "eval", "log")
 
 
 class RayExecutor:
@@ -214,11 +238,19 @@ class RayExecutor:
             phase = "starting" if len(where) == 1 else f"retry {len(where) - 1} on {event[2]['host']}"
             on_event(("progress", event[1], {"phase": phase}))
 
+        queue_alive = [True]
+
         def drain() -> None:
-            while True:
+            while queue_alive[0]:
                 try:
                     batch = events.get_nowait_batch(max(1, events.qsize()))
                 except Empty:
+                    return
+                except Exception as exc:  # noqa: BLE001 - its actor died: the results carry the rows
+                    queue_alive[0] = False
+                    print(f"qarl-bench: the Ray events queue died ({type(exc).__name__}); the groups "
+                          "go on, their rows now come with their results (no progress until each "
+                          "ends; a timeout counts from the last start seen)", file=sys.stderr)
                     return
                 for event in batch:
                     forward(event)
@@ -234,6 +266,8 @@ class RayExecutor:
                     except Exception as exc:  # noqa: BLE001 - every way a task ends is a result
                         result = _failed(job, self._reason(exc, starts.get(job.id, []), job.max_retries))
                     drain()
+                    for event in result.replay:  # the queue died under it: its rows, all of them
+                        on_event(event)
                     yield job, result
                 yield from self._expire(ray, pending, started_at, starts)
         finally:
@@ -242,7 +276,8 @@ class RayExecutor:
             try:
                 drain()
             finally:
-                events.shutdown()
+                with contextlib.suppress(Exception):  # a queue whose actor died is gone already
+                    events.shutdown()
                 self.refs = []
                 if self.started:
                     ray.shutdown()

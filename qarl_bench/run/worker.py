@@ -73,6 +73,9 @@ class GroupResult:
     fatal: bool = False  # the run folder cannot be written: the driver stops the run (error says why)
     # per trial, the rows it must have in the store: {"iterations": n, "evaluations": [[kind, point]]}
     rows: list[dict[str, Any]] = field(default_factory=list)
+    # every event of the attempt, carried by the result when its transport broke (the ray executor's
+    # events queue died): the driver stores them from here instead
+    replay: list[tuple] = field(default_factory=list)
 
 
 def _evaluation_module():

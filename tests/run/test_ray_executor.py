@@ -48,3 +48,74 @@ def test_a_group_past_its_timeout_is_stopped_and_stored_failed(tmp_path):
     assert status == "failed" and "ran past its timeout of 2 s and was stopped (ray worker on" in error
     trained = db.execute("SELECT MAX(iteration) FROM curves").fetchone()[0]
     assert trained is None or trained < 100000 - 1
+
+
+def _queue_actor_pids() -> list[int]:
+    from pathlib import Path
+
+    pids = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and (entry / "cmdline").read_bytes().startswith(b"ray::_QueueActor"):
+                pids.append(int(entry.name))
+        except OSError:
+            continue
+    return pids
+
+
+def test_the_run_survives_its_events_queue_actor_being_killed(tmp_path, capfd):
+    """The queue's actor killed with SIGKILL while the groups train (as a node's OOM killer might):
+    the run finishes, and stores what an inline run of the same plan stores."""
+    import os
+    import signal
+    import threading
+    import time
+
+    from qarl_bench.run.driver import run_plan
+    from qarl_bench.suite.resolve import resolve_file
+
+    suite = tmp_path / "q.yaml"
+    suite.write_text(textwrap.dedent("""
+        name: q
+        seeds: 2
+        seed_batch: 1
+        budget: {iterations: 6, episodes_per_phase: 1, horizon: 100, checkpoint_every: 2}
+        environments: [cartpole-swingup]
+        algorithms: [random]
+        evaluation: {episodes: 1, sweeps: false, grid: false, curve_episodes: 1}
+    """))
+    run = tmp_path / "run"
+    killed: list[int] = []
+
+    def kill_the_queue_once_training() -> None:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            try:
+                with sqlite3.connect(run / "results.sqlite") as db:
+                    trained = db.execute("SELECT COUNT(*) FROM curves").fetchone()[0]
+            except sqlite3.Error:
+                trained = 0
+            pids = _queue_actor_pids()
+            if trained and pids:
+                for pid in pids:
+                    os.kill(pid, signal.SIGKILL)
+                killed.extend(pids)
+                return
+            time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_the_queue_once_training, daemon=True)
+    killer.start()
+    summary = run_plan(resolve_file(suite), run, jobs=2, executor="ray", live=False)
+    killer.join(timeout=10)
+    err = capfd.readouterr().err
+    assert killed, "the queue's actor was never seen"
+    assert summary.exit_code == 0 and summary.done == 2, err
+    assert "the Ray events queue died" in err
+    inline = tmp_path / "inline"
+    assert run_plan(resolve_file(suite), inline, executor="inline", live=False).exit_code == 0
+    query = ("SELECT trial_id, iteration, metric, value FROM curves ORDER BY 1, 2, 3",
+             "SELECT trial_id, kind, point, returns FROM evaluations ORDER BY 1, 2, 3",
+             "SELECT trial_id, iteration, digest FROM digests ORDER BY 1, 2")
+    for q in query:
+        got = sqlite3.connect(run / "results.sqlite").execute(q).fetchall()
+        assert got and got == sqlite3.connect(inline / "results.sqlite").execute(q).fetchall(), q
