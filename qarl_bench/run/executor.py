@@ -30,7 +30,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 
-from qarl_bench.registry import default_registry
 from qarl_bench.run import worker_entry
 from qarl_bench.run.worker import GroupJob, GroupResult, run_group
 from qarl_bench.run.worker_entry import PARENT_POLL_S  # noqa: F401 (re-exported)
@@ -39,30 +38,7 @@ LATE_EVENTS_S = 60.0  # how long a result waits for the events it announced
 _watch_parent = worker_entry.watch_parent
 
 
-def _worker_main(conn: Connection, driver: int, watched: bool = False) -> None:
-    """A worker process: groups in, events and results out, until the driver says stop or dies.
-
-    The driver's pid comes as an argument, not from ``getppid()`` here: a driver killed while this
-    process was still starting would otherwise be mistaken for init, and the watch would never fire.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # stop() ends it quietly, even when forked from a CLI
-    if not watched:  # started through worker_entry.main, the watch runs since before the imports
-        _watch_parent(driver)
-    with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
-        default_registry()
-    while True:
-        try:
-            job = conn.recv()
-        except (EOFError, OSError):
-            os._exit(1)
-        if job is None:
-            return
-        result = run_group(job, lambda event: conn.send(("event", event)))
-        try:
-            conn.send(("result", result))
-        except (BrokenPipeError, OSError):
-            os._exit(1)
+_worker_main = worker_entry.serve
 
 
 class PluginExit(BaseException):

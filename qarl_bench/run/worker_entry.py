@@ -26,8 +26,38 @@ def watch_parent(driver: int) -> None:
 
 
 def main(conn, driver: int) -> None:
-    """The target of a local executor's worker process (``executor._worker_main`` after the watch)."""
+    """The target of a local executor's worker process: the watch, then ``serve``."""
     watch_parent(driver)
-    from qarl_bench.run.executor import _worker_main
+    serve(conn, driver, watched=True)
 
-    _worker_main(conn, driver, watched=True)
+
+def serve(conn, driver: int, watched: bool = False) -> None:
+    """A worker process: groups in, events and results out, until the driver says stop or dies.
+
+    The driver's pid comes as an argument, not from ``getppid()`` here: a driver killed while this
+    process was still starting would otherwise be mistaken for init, and the watch would never fire.
+    """
+    import contextlib
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver decides what Ctrl-C means
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # stop() ends it quietly, even when forked from a CLI
+    if not watched:
+        watch_parent(driver)
+    from qarl_bench.registry import default_registry
+    from qarl_bench.run.worker import run_group
+
+    with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
+        default_registry()
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            os._exit(1)
+        if job is None:
+            return
+        result = run_group(job, lambda event: conn.send(("event", event)))
+        try:
+            conn.send(("result", result))
+        except (BrokenPipeError, OSError):
+            os._exit(1)
