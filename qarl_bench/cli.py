@@ -597,7 +597,7 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)  # `kill` stops as cleanly as Ctrl-C
     # A shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: a run
     # started with `&` or nohup must still stop cleanly on `kill -INT`.
-    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    previous_int = signal.signal(signal.SIGINT, _terminate)
     try:
         if args.command in WARN_BROKEN:
             _warn_broken()
@@ -610,10 +610,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"qarl-bench: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C now: still exit 130
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if argv is None:  # the process's command line: it ends now, ignoring further Ctrl-C
-            previous, previous_int = signal.SIG_IGN, signal.SIG_IGN
         print("qarl-bench: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
@@ -623,11 +619,17 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     finally:
-        signal.signal(signal.SIGTERM, previous)
-        signal.signal(signal.SIGINT, previous_int)
+        if argv is not None:  # called in a process that goes on: its handlers back
+            signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous_int)
+        # else the command line's process ends now; a Ctrl-C after the first stays ignored
 
 
 def _terminate(signum, frame) -> None:
+    """The first Ctrl-C (or SIGTERM) stops the command; further ones while it stops its workers and
+    stores what it has are ignored, so that it still ends with exit 130 and nothing half done."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
