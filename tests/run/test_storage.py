@@ -148,3 +148,47 @@ def test_a_store_that_cannot_be_written_is_one_line_exit_1(tmp_path, monkeypatch
 def test_storage_error_message_names_folder_and_free_space(tmp_path):
     message = str(StorageError.writing(tmp_path, OSError(errno.EROFS, os.strerror(errno.EROFS))))
     assert str(tmp_path) in message and "Read-only file system" in message and "MiB free" in message
+
+
+def test_a_damaged_store_is_refused_in_one_line_and_not_written(tmp_path, capsys):
+    import hashlib
+
+    s = suite(tmp_path)
+    run = tmp_path / "run"
+    assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
+    trial = rows(run, "SELECT id FROM trials")[0][0]
+    path = run / "results.sqlite"
+    (page,), = rows(run, "PRAGMA page_size")
+    data = bytearray(path.read_bytes())
+    data[-page:] = bytes(page)  # the last page zeroed, as a torn write might leave it
+    path.write_bytes(bytes(data))
+    before = hashlib.sha256(path.read_bytes()).hexdigest()
+    capsys.readouterr()
+    for argv in (["run", str(s), "--out", str(run), "--executor", "inline", "--plain"],
+                 ["verify", str(run), "--trial", trial, "--iterations", "1"],
+                 ["report", str(run), "--out", str(tmp_path / "report")]):
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "the run store is damaged (PRAGMA quick_check:" in err[0], argv
+        assert hashlib.sha256(path.read_bytes()).hexdigest() == before, argv
+
+
+def test_another_groups_checkpoint_is_refused_in_one_line(tmp_path):
+    import shutil
+
+    s = suite(tmp_path)
+    s.write_text(s.read_text().replace("seeds: 1", "seeds: 2\nseed_batch: 1"))
+    run = tmp_path / "run"
+    assert run_plan(resolve_file(s), run, executor="inline", live=False).exit_code == 0
+    (theirs, ours) = sorted((run / "groups").iterdir())
+    shutil.copyfile(theirs / "checkpoint.pt", ours / "checkpoint.pt")
+    victim = next(t.name for t in (run / "trials").iterdir()
+                  if (t / "group.txt").read_text().strip() == ours.name)
+    with sqlite3.connect(run / "results.sqlite") as db:
+        db.execute("UPDATE trials SET status='pending' WHERE id=?", (victim,))
+    summary = run_plan(resolve_file(s), run, executor="inline", live=False)
+    assert summary.exit_code == 1 and summary.failed == 1
+    (error,), = rows(run, f"SELECT error FROM trials WHERE id='{victim}'")
+    assert error.startswith(f"{ours / 'checkpoint.pt'} is the checkpoint of group {theirs.name}, "
+                            f"not of this group ({ours.name})"), error
+    assert "\n" not in error and "Traceback" not in error
