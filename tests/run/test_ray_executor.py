@@ -50,13 +50,30 @@ def test_a_group_past_its_timeout_is_stopped_and_stored_failed(tmp_path):
     assert trained is None or trained < 100000 - 1
 
 
+def _descends_from(pid: int, ancestor: int) -> bool:
+    from pathlib import Path
+
+    while pid > 1:
+        if pid == ancestor:
+            return True
+        try:  # the parent is the 4th field of /proc/PID/stat, after the ")" that ends the name
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            return False
+    return False
+
+
 def _queue_actor_pids() -> list[int]:
+    """This test's own queue actors: descendants of this process (the local Ray instance it starts),
+    never another test run's beside it."""
+    import os
     from pathlib import Path
 
     pids = []
     for entry in Path("/proc").iterdir():
         try:
-            if entry.name.isdigit() and (entry / "cmdline").read_bytes().startswith(b"ray::_QueueActor"):
+            if (entry.name.isdigit() and (entry / "cmdline").read_bytes().startswith(b"ray::_QueueActor")
+                    and _descends_from(int(entry.name), os.getpid())):
                 pids.append(int(entry.name))
         except OSError:
             continue
@@ -88,15 +105,12 @@ def test_the_run_survives_its_events_queue_actor_being_killed(tmp_path, capfd):
     killed: list[int] = []
 
     def kill_the_queue_once_training() -> None:
+        # As soon as the queue's actor exists (the run has started its groups): waiting for stored
+        # curve rows as well lost the race at load, when the six tiny iterations finished first.
         deadline = time.monotonic() + 300
         while time.monotonic() < deadline:
-            try:
-                with sqlite3.connect(run / "results.sqlite") as db:
-                    trained = db.execute("SELECT COUNT(*) FROM curves").fetchone()[0]
-            except sqlite3.Error:
-                trained = 0
             pids = _queue_actor_pids()
-            if trained and pids:
+            if pids:
                 for pid in pids:
                     os.kill(pid, signal.SIGKILL)
                 killed.extend(pids)
