@@ -10,6 +10,8 @@ says so rather than guessing.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -27,6 +29,23 @@ def _decl(config: dict[str, Any]):
         return EnvironmentDecl.model_validate(config["environment"])
     except Exception:  # noqa: BLE001 - a config of another version, or none: nothing to read
         return None
+
+
+@contextmanager
+def built_model(decl: Any) -> Iterator[Any]:
+    """The MuJoCo model of a stored environment declaration (built, never stepped; closed after), or
+    None when it cannot be built here (a plugin missing) or has no model."""
+    try:
+        from qarl_bench.registry import default_registry
+
+        env = default_registry().get("environment", decl.component).build(decl, decl.horizon or 1)
+    except Exception:  # noqa: BLE001 - not buildable here (a plugin missing): unknown, not wrong
+        yield None
+        return
+    try:
+        yield getattr(env, "model", None)
+    finally:
+        env.close()
 
 
 def axis_label(config: dict[str, Any], parameter: str) -> str:
@@ -77,19 +96,10 @@ def nominal_values(config: dict[str, Any]) -> dict[str, float | None]:
                 and p.kind in UNITS and p.kind not in NOISES}
     if not absolute:
         return out
-    try:
-        from qarl_bench.registry import default_registry
-
-        env = default_registry().get("environment", decl.component).build(decl, decl.horizon or 1)
-    except Exception:  # noqa: BLE001 - not buildable here (a plugin missing): unknown, not wrong
-        return out
-    try:
-        model = getattr(env, "model", None)
+    with built_model(decl) as model:
         for name, p in absolute.items():
             try:
                 out[name] = _from_model(model, p) if model is not None else None
             except Exception:  # noqa: BLE001 - a parameter this reader does not understand
                 out[name] = None
-    finally:
-        env.close()
     return out

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from qarl_bench.report.context import ReportContext, Table
-from qarl_bench.report.nominal import _decl
+from qarl_bench.report.nominal import _decl, built_model
 
 
 @dataclass(frozen=True)
@@ -36,29 +36,21 @@ def pushes(config: dict[str, Any]) -> list[Push] | None:
     """The pushed bodies of one stored trial config with their bound and weight; None when the
     environment has no adversary or cannot be built here."""
     decl = _decl(config)
-    if decl is None or decl.adversary is None:
-        return None
-    try:
-        from qarl_bench.registry import default_registry
-
-        env = default_registry().get("environment", decl.component).build(decl, decl.horizon or 1)
-    except Exception:  # noqa: BLE001 - not buildable here (a plugin missing): unknown, not wrong
-        return None
-    try:
-        model = getattr(env, "model", None)
+    if decl is None or decl.adversary is None or getattr(decl.adversary, "kind", "force") != "force":
+        return None  # an action or observation adversary pushes no body
+    with built_model(decl) as model:
         if model is None:
             return None
-        names = [model.body(i).name for i in range(model.nbody)]
-        g = float(np.linalg.norm(model.opt.gravity))
-        out = []
-        for body, axes in decl.adversary.bodies.items():
-            mass = float(model.body_mass[names.index(body)])
-            out.append(Push(body, float(decl.adversary.bound_of(body)), tuple(axes), mass, mass * g))
-        return out
-    except Exception:  # noqa: BLE001 - a model this reader does not understand
-        return None
-    finally:
-        env.close()
+        try:
+            names = [model.body(i).name for i in range(model.nbody)]
+            g = float(np.linalg.norm(model.opt.gravity))
+            out = []
+            for body, axes in decl.adversary.bodies.items():
+                mass = float(model.body_mass[names.index(body)])
+                out.append(Push(body, float(decl.adversary.bound_of(body)), tuple(axes), mass, mass * g))
+            return out
+        except Exception:  # noqa: BLE001 - a model this reader does not understand
+            return None
 
 
 def random_series(ctx: ReportContext) -> list[tuple[str, str | None]]:
