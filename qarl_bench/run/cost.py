@@ -47,7 +47,7 @@ from typing import Any
 from qarl_bench.errors import UserError
 from qarl_bench.suite.plan import Plan, Trial, digest
 
-CALIBRATION_FORMAT = 2
+CALIBRATION_FORMAT = 3  # 3: the fastest of five slices per point (2: one window's mean)
 REFERENCE = {"obs_dim": 17, "act_dim": 6, "batch_size": 256}  # dm_control cheetah-run
 SHAPES = ((16, 16), (256, 256), (256, 256, 256))  # a fixed-cost anchor, and the studies' widths
 WIDTHS = (1, 8)  # seeds per group the update and the acting step are timed at
@@ -338,17 +338,26 @@ def _measure_in_subprocess(trials: list[Trial], networks: bool) -> dict[str, Any
 # --- the measurement (in its own process) -----------------------------------------------------------
 
 
-def _per_call(fn, window: float) -> float:
-    """CPU seconds per call of ``fn``, over at least ``window`` CPU seconds after two warm-up calls."""
+def _per_call(fn, window: float, slices: int = 5) -> float:
+    """CPU seconds per call of ``fn``: the fastest of ``slices`` means, each over at least
+    ``window / slices`` CPU seconds, after two warm-up calls.
+
+    The fastest slice, not the mean of one window: on a shared host a neighbour's burst (cache,
+    memory bandwidth, a sibling hyper-thread) only ever slows a slice down, so the minimum is the
+    figure that repeats between calibrations (``timeit``'s rule)."""
     fn()
     fn()
-    n, start = 0, time.process_time()
-    while True:
-        fn()
-        n += 1
-        used = time.process_time() - start
-        if used >= window:
-            return used / n
+    best = float("inf")
+    for _ in range(slices):
+        n, start = 0, time.process_time()
+        while True:
+            fn()
+            n += 1
+            used = time.process_time() - start
+            if used >= window / slices:
+                break
+        best = min(best, used / n)
+    return best
 
 
 def _player(hidden: Sequence[int], obs_dim: int, act_dim: int, batch_size: int, k: int = 1):
