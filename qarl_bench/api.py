@@ -602,7 +602,10 @@ Problems = list[tuple[tuple[str | int, ...], str]]
 
 @dataclass(frozen=True)
 class AlgorithmComponent:
-    """An algorithm: ``build(params, ctx)`` makes the Agent of one trial group.
+    """An algorithm: ``build(params, ctx)`` makes the Agent of one trial group. ``build`` is the
+    callable itself (e.g. the agent class), or a ``"module:Class"`` (or ``"module:function"``)
+    reference to it, which the registry checks at registration and imports only when a trial builds
+    (so that a plugin whose agent needs torch registers without importing it).
 
     ``update_rate(params)``: gradient steps per env step, for the plan's estimate (default:
     ``capabilities.updates_per_env_step``). ``validate(params, environment)``: problems of params that
@@ -613,7 +616,7 @@ class AlgorithmComponent:
     name: str
     description: str
     params: type[Params]
-    build: Callable[[Params, AgentContext], Agent]
+    build: Callable[[Params, AgentContext], Agent] | str
     capabilities: Capabilities = field(default_factory=Capabilities)
     update_rate: Callable[[Params], float] | None = None  # gradient steps per env step, from params
     validate: Callable[[Params, EnvironmentDecl], Problems] | None = None

@@ -11,10 +11,12 @@ keeps why (``Registry.broken``), which ``plugins`` shows and every other command
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.metadata
 import importlib.util
 import os
+import re
 import sys
 import traceback
 from dataclasses import dataclass
@@ -105,6 +107,54 @@ def _broken(source: str, exc: BaseException, names: tuple[str, ...] = ()) -> Bro
     return BrokenPlugin(source, type(exc).__name__, message, _location(exc), names)
 
 
+_DOTTED = r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*"
+_REFERENCE = re.compile(rf"(?P<module>{_DOTTED}):(?P<attr>{_DOTTED})")
+
+
+@dataclass(frozen=True)
+class BuildReference:
+    """A component's ``build`` given as ``"module:attribute"`` (a class or a function): checked when
+    it is registered (well-formed, and the module findable without importing it, so registering stays
+    light: ``validate``, ``plan`` and ``plugins`` never import torch), imported by its first call,
+    when a trial builds. ``owner`` names the component in the errors (e.g. ``algorithm 'qarl'``)."""
+
+    reference: str
+    owner: str
+
+    @classmethod
+    def check(cls, reference: str, owner: str) -> BuildReference:
+        """The reference, or a one-line ``UserError`` saying what is wrong with it."""
+        match = _REFERENCE.fullmatch(reference)
+        if match is None:
+            raise UserError(f"{owner}: build reference {reference!r} is not 'module:attribute' "
+                            "(e.g. 'my_plugin.agent:MyAgent')")
+        module = match["module"]
+        try:  # imports the parent packages (which should be light), never the module itself
+            spec = importlib.util.find_spec(module)
+        except (ImportError, ValueError) as exc:
+            raise UserError(f"{owner}: build reference {reference!r}: module {module!r} cannot be "
+                            f"found ({type(exc).__name__}: {exc})") from None
+        if spec is None:
+            raise UserError(f"{owner}: build reference {reference!r}: no module {module!r} can be "
+                            "found")
+        return cls(reference, owner)
+
+    def resolve(self) -> Any:
+        """The class or function referred to (its module imported on the first call)."""
+        module, _, attr = self.reference.partition(":")
+        target: Any = importlib.import_module(module)
+        for part in attr.split("."):
+            try:
+                target = getattr(target, part)
+            except AttributeError:
+                raise UserError(f"{self.owner}: build reference {self.reference!r}: module "
+                                f"{module!r} has no attribute {attr!r}") from None
+        return target
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.resolve()(*args, **kwargs)
+
+
 class Registry:
     """The narrow object plugins see: ``add_*`` methods, nothing of the host's internals."""
 
@@ -123,6 +173,9 @@ class Registry:
         self._entries[kind][name] = Entry(kind, name, self._source, component)
 
     def add_algorithm(self, component: AlgorithmComponent) -> None:
+        if isinstance(component.build, str):  # "module:Class": checked now, imported when built
+            reference = BuildReference.check(component.build, f"algorithm {component.name!r}")
+            component = dataclasses.replace(component, build=reference)
         self._add("algorithm", component)
 
     def add_environment(self, component: EnvironmentComponent) -> None:

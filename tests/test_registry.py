@@ -193,3 +193,55 @@ def test_suite_reference_is_current(monkeypatch):
     committed = (ROOT / "docs" / "suite-reference.md").read_text()
     assert committed == render(build_registry()), (
         "run: python -m qarl_bench.suite.reference > docs/suite-reference.md")
+
+
+LAZY = textwrap.dedent('''
+    from qarl_bench import api
+    from qarl_bench.builtins.random_agent import RandomParams
+    from qarl_bench.hookspecs import hookimpl
+
+
+    @hookimpl
+    def register_algorithms(registry):
+        registry.add_algorithm(api.AlgorithmComponent("t-lazy", "test", RandomParams, BUILD))
+''')
+
+
+def test_a_build_reference_is_checked_at_registration_and_imported_when_built(tmp_path, monkeypatch):
+    import sys
+
+    import pytest
+
+    from qarl_bench.errors import UserError
+
+    (tmp_path / "t_lazy_agent.py").write_text("def build(params, ctx):\n    return ('built', params, ctx)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    local_plugins(tmp_path, monkeypatch, lazy=LAZY.replace("BUILD", "'t_lazy_agent:build'"),
+                  gone=LAZY.replace("BUILD", "'t_lazy_agent:missing'").replace("t-lazy", "t-gone"))
+    registry = build_registry()
+    assert registry.broken == [] and "t_lazy_agent" not in sys.modules  # found, not imported
+    assert registry.get("algorithm", "t-lazy").build(1, 2) == ("built", 1, 2)
+    assert "t_lazy_agent" in sys.modules
+    with pytest.raises(UserError, match="algorithm 't-gone': build reference 't_lazy_agent:missing': "
+                                        "module 't_lazy_agent' has no attribute 'missing'"):
+        registry.get("algorithm", "t-gone").build(1, 2)
+    monkeypatch.delitem(sys.modules, "t_lazy_agent")
+
+
+def test_a_bad_build_reference_breaks_its_plugin_with_a_located_line(tmp_path, monkeypatch):
+    local_plugins(tmp_path, monkeypatch,
+                  nomodule=LAZY.replace("BUILD", "'t_no_such_module.agent:Agent'"),
+                  malformed=LAZY.replace("BUILD", "'t_lazy_agent.Agent'").replace("t-lazy", "t-bad"))
+    registry = build_registry()
+    broken = {Path(b.source).name: b for b in registry.broken}
+    assert set(broken) == {"nomodule.py", "malformed.py"}
+    assert all(b.error == "UserError" and b.location.endswith(f"{name}:9")
+               for name, b in broken.items())
+    assert broken["nomodule.py"].message == (
+        "algorithm 't-lazy': build reference 't_no_such_module.agent:Agent': module "
+        "'t_no_such_module.agent' cannot be found (ModuleNotFoundError: No module named "
+        "'t_no_such_module')")
+    assert broken["malformed.py"].message == (
+        "algorithm 't-bad': build reference 't_lazy_agent.Agent' is not 'module:attribute' "
+        "(e.g. 'my_plugin.agent:MyAgent')")
+    assert registry.find("algorithm", "t-lazy") is None and registry.find("algorithm", "t-bad") is None
