@@ -15,7 +15,8 @@ import sys
 import torch
 
 from qarl_bench.api import AgentContext, Budget, EnvironmentDecl
-from qarl_bench.builtins.force_curriculum import ForceCurriculumAgent, ForceCurriculumParams
+from qarl_bench.builtins.force_curriculum import ForceCurriculumParams
+from qarl_bench.builtins.force_curriculum.agent import ForceCurriculumAgent
 from qarl_bench.registry import default_registry
 
 

@@ -59,7 +59,8 @@ def _eval_seeds(k: int, n: int, point: int) -> np.ndarray:
 
 
 def run_sac(args) -> None:
-    from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
+    from qarl_bench.builtins.sac import SACAlgorithmParams
+    from qarl_bench.builtins.sac.agent import SACAgent
 
     settings = {**SB3_LIKE, **(QUICK if args.quick else {}), "precision": args.precision,
                 "update": args.update}
@@ -99,11 +100,11 @@ def run_sac(args) -> None:
 
 def run_adversarial(args) -> None:
     if args.algorithm == "qarl":
-        from qarl_bench.builtins.qarl import QARLAgent as Agent
         from qarl_bench.builtins.qarl import QARLParams as Params
+        from qarl_bench.builtins.qarl.agent import QARLAgent as Agent
     else:
-        from qarl_bench.builtins.rarl import RARLAgent as Agent
         from qarl_bench.builtins.rarl import RARLParams as Params
+        from qarl_bench.builtins.rarl.agent import RARLAgent as Agent
     settings = {**(QUICK if args.quick else {}), "precision": args.precision, "update": args.update}
     params = Params(**settings)
     ctx = _context(args.seeds, args.iterations, args.episodes, args.horizon, args.device)

@@ -39,7 +39,8 @@ def paper(quick: bool = False, k: int = 1, updates: int | None = None,
           overrides: dict | None = None, horizon: int | None = None,
           min_iterations: int | None = None) -> dict:
     from qarl_bench.api import AgentContext, Budget
-    from qarl_bench.builtins.qarl import QARLAgent, QARLParams
+    from qarl_bench.builtins.qarl import QARLParams
+    from qarl_bench.builtins.qarl.agent import QARLAgent
     from qarl_bench.envs import load
 
     episodes, horizon = (1, horizon or 150) if quick else (5, horizon or 500)

@@ -71,7 +71,8 @@ def _timed_iterations(agent, warmup: int, measured: int) -> dict:
 
 def sac(quick: bool = False, k: int = 1, measured: int | None = None,
         overrides: dict | None = None) -> dict:
-    from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
+    from qarl_bench.builtins.sac import SACAlgorithmParams
+    from qarl_bench.builtins.sac.agent import SACAgent
 
     settings = dict(SB3_LIKE)
     horizon = HORIZON
@@ -89,7 +90,8 @@ def sac(quick: bool = False, k: int = 1, measured: int | None = None,
 
 def qarl(quick: bool = False, k: int = 1, measured: int | None = None,
          overrides: dict | None = None) -> dict:
-    from qarl_bench.builtins.qarl import QARLAgent, QARLParams
+    from qarl_bench.builtins.qarl import QARLParams
+    from qarl_bench.builtins.qarl.agent import QARLAgent
 
     settings = dict(SB3_LIKE)
     horizon = 100 if quick else HORIZON
@@ -135,7 +137,8 @@ def side_by_side(quick: bool = False, ks=(1, 8), with_sb3: bool = True, rounds: 
     figure is the median over ``rounds`` windows."""
     import statistics
 
-    from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
+    from qarl_bench.builtins.sac import SACAlgorithmParams
+    from qarl_bench.builtins.sac.agent import SACAgent
 
     horizon = 100 if quick else HORIZON
     settings = dict(SB3_LIKE)

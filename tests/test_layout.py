@@ -173,8 +173,9 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 def test_the_graph_is_read():  # the test below would pass on an empty graph
     edges = graph()
     assert "qarl_bench.api" in edges["qarl_bench.sac.params"]
-    assert "qarl_bench.builtins.qarl_agent" in edges["qarl_bench.builtins.qarl"]  # inside build()
-    assert "qarl_bench.builtins.qarl" not in edges["qarl_bench.builtins.qarl_agent"]  # TYPE_CHECKING
+    assert "qarl_bench.envs.threats" in edges["qarl_bench.registry"]  # inside add_adversary_kind()
+    assert "qarl_bench.builtins.qarl" not in edges["qarl_bench.builtins.qarl.agent"]  # TYPE_CHECKING
+    assert "qarl_bench.builtins.qarl.agent" not in edges["qarl_bench.builtins.qarl"]  # a build reference
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from qarl_bench.sac.attack import (
+from qarl_bench.builtins.cat.attack import (
     attack,
     density_gradient,
     gaussian_density_gradient,

@@ -6,8 +6,9 @@ import pytest
 import torch
 
 from qarl_bench.api import AgentContext, Budget
-from qarl_bench.builtins.cat import CATAgent, CATParams, radius_at
-from qarl_bench.sac.toy import PointMass
+from qarl_bench.builtins.cat import CATParams
+from qarl_bench.builtins.cat.agent import CATAgent, radius_at
+from qarl_bench.testing import PointMass
 
 TINY = dict(hidden=(8,), batch_size=8, learning_starts=8, actor_starts=8)
 

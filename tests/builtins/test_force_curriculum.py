@@ -7,14 +7,11 @@ import torch
 
 from qarl_bench.api import AgentContext, Budget, Curriculum, CurriculumContext
 from qarl_bench.builtins.curricula import LinearParams, LinearSchedule, SelfPacedGammaParams
-from qarl_bench.builtins.force_curriculum import (
-    ForceCurriculumAgent,
-    ForceCurriculumParams,
-    budget_fraction,
-)
+from qarl_bench.builtins.force_curriculum import ForceCurriculumParams
+from qarl_bench.builtins.force_curriculum.agent import ForceCurriculumAgent, budget_fraction
 from qarl_bench.errors import SuiteError
-from qarl_bench.sac.toy import PointMass
 from qarl_bench.suite.resolve import resolve_file
+from qarl_bench.testing import PointMass
 
 TINY = dict(hidden=(8,), batch_size=8, learning_starts=8, actor_starts=8)
 HORIZON = 20

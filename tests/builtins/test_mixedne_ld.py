@@ -8,10 +8,11 @@ import pytest
 import torch
 
 from qarl_bench.api import AgentContext, Budget
-from qarl_bench.builtins.mixedne_ld import MixedNEAgent, MixedNEParams
+from qarl_bench.builtins.mixedne_ld import MixedNEParams
+from qarl_bench.builtins.mixedne_ld.agent import MixedNEAgent
 from qarl_bench.registry import default_registry
 from qarl_bench.sac.seeding import load_torch_states, torch_states
-from qarl_bench.sac.toy import PointMass
+from qarl_bench.testing import PointMass
 
 TINY = dict(hidden=(8,), batch_size=8, learning_starts=8, actor_starts=8)
 HORIZON = 20

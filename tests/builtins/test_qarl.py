@@ -9,11 +9,12 @@ import torch
 from qarl_bench.api import Curriculum, CurriculumContext
 from qarl_bench.builtins.curricula import SelfPacedGamma, SelfPacedGammaParams
 from qarl_bench.builtins.curricula.schedules import LinearParams, LinearSchedule
-from qarl_bench.builtins.qarl import QARLAgent, QARLParams
+from qarl_bench.builtins.qarl import QARLParams
+from qarl_bench.builtins.qarl.agent import QARLAgent
 from qarl_bench.registry import build_registry
 from qarl_bench.run.rollout import run_episodes
 from qarl_bench.sac.seeding import numpy_streams
-from qarl_bench.sac.toy import same_state, toy_context
+from qarl_bench.testing import same_state, toy_context
 
 SMALL = dict(hidden=(16, 16), batch_size=16, learning_starts=20, actor_starts=30)
 N, H = 3, 10

@@ -5,9 +5,10 @@ import pytest
 import torch
 
 from qarl_bench.api import AgentContext, Budget
-from qarl_bench.builtins.rarl import RARLAgent, RARLParams
+from qarl_bench.builtins.rarl import RARLParams
+from qarl_bench.builtins.rarl.agent import RARLAgent
 from qarl_bench.registry import build_registry
-from qarl_bench.sac.toy import PointMass, same_state, toy_context
+from qarl_bench.testing import PointMass, same_state, toy_context
 
 SMALL = dict(hidden=(16, 16), batch_size=16, learning_starts=20, actor_starts=30)
 

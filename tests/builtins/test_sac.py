@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from qarl_bench.builtins.sac import SACAgent, SACAlgorithmParams
+from qarl_bench.builtins.sac import SACAlgorithmParams
+from qarl_bench.builtins.sac.agent import SACAgent
 from qarl_bench.registry import build_registry
 from qarl_bench.run.rollout import run_episodes
-from qarl_bench.sac.toy import same_state, toy_context
+from qarl_bench.testing import same_state, toy_context
 
 SMALL = dict(hidden=(16, 16), batch_size=16, learning_starts=20, actor_starts=30)
 

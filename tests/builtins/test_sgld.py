@@ -6,8 +6,8 @@ import math
 import pytest
 import torch
 
+from qarl_bench.builtins.mixedne_ld.sgld import SGLD
 from qarl_bench.sac.seeding import torch_streams
-from qarl_bench.sac.sgld import SGLD
 
 ALPHA, EPS = 0.999, 1e-8
 

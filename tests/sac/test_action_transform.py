@@ -9,7 +9,7 @@ from qarl_bench.sac import SACFamilyAgent
 from qarl_bench.sac.engine import ActionTransform, run_phase
 from qarl_bench.sac.learner import SAC, SACParams
 from qarl_bench.sac.seeding import numpy_streams
-from qarl_bench.sac.toy import PointMass, toy_context
+from qarl_bench.testing import PointMass, toy_context
 
 SMALL = SACParams(hidden=(16, 16), batch_size=16, learning_starts=15, actor_starts=25)
 

@@ -9,7 +9,7 @@ import torch
 from qarl_bench.sac.engine import run_phase
 from qarl_bench.sac.learner import SAC, SACParams
 from qarl_bench.sac.seeding import numpy_streams, per_seed_randn
-from qarl_bench.sac.toy import PointMass
+from qarl_bench.testing import PointMass
 
 SMALL = SACParams(hidden=(16, 16), batch_size=16, learning_starts=15, actor_starts=25)
 

@@ -1,5 +1,5 @@
 """``cat``: curriculum adversarial training (Sheng et al., IJCNN 2022). Only the protagonist trains, a
-SAC; in training every executed action is attacked in action space (``qarl_bench.sac.attack``):
+SAC; in training every executed action is attacked in action space (``attack.py``):
 starting from the protagonist's action, projected gradient steps descend its policy density (or its
 critic's value) inside an L2 (or L1) ball. The ball's radius is the curriculum: 0 for the first 20%
 of the iterations, then linear up to the target radius at 80%, then constant. The replay buffer keeps
@@ -7,18 +7,18 @@ the protagonist's own action, so its critic learns what an intended action is wo
 (``stored_action: attacked`` keeps the executed one, as the authors' code does). One phase per
 iteration; evaluation plays the protagonist unattacked (``vs_adversary: attack`` adds an adversary
 point under a fresh attack at the target radius). ``attack_variant: released`` is the authors'
-attack (``qarl_bench.sac.attack.released_attack``). Needs no force adversary.
+attack (``attack.released_attack``). Needs no force adversary.
 
-The agent, and its radius schedule ``radius_at``, are in ``cat_agent.py``, imported (with torch) only
+The agent, and its radius schedule ``radius_at``, are in ``agent.py``, imported (with torch) only
 when a trial trains."""
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
@@ -68,28 +68,14 @@ class CATParams(SACParams):
         return self
 
 
-def build(params: CATParams, ctx: AgentContext) -> Agent:
-    from qarl_bench.builtins.cat_agent import CATAgent
-
-    return CATAgent(params, ctx)
-
-
 @hookimpl
 def register_algorithms(registry):
     registry.add_algorithm(AlgorithmComponent(
         name="cat",
         description="CAT: SAC under an action-space attack whose radius grows over training",
         params=CATParams,
-        build=build,
+        build="qarl_bench.builtins.cat.agent:CATAgent",
         capabilities=Capabilities(needs_adversary=False, seed_batching=True, phases_per_iteration=1,
                                   updates_per_env_step=CATParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
-
-
-def __getattr__(name: str) -> Any:  # the agent's names, for who imports them from here
-    if name in ("CATAgent", "radius_at"):
-        from qarl_bench.builtins import cat_agent
-
-        return getattr(cat_agent, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,5 +1,5 @@
 """The ``cat`` algorithm's agent and its radius schedule (imported with torch when a trial trains; see
-``builtins/cat.py``)."""
+``builtins/cat/__init__.py``)."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import numpy as np
 import torch
 
 from qarl_bench.api import AgentContext, Policy
-from qarl_bench.sac import SACFamilyAgent
-from qarl_bench.sac.attack import (
+from qarl_bench.builtins.cat.attack import (
     attack,
     density_gradient,
     gaussian_density_gradient,
     gradient_of,
     released_attack,
 )
+from qarl_bench.sac import SACFamilyAgent
 
 if TYPE_CHECKING:
     from qarl_bench.builtins.cat import CATParams

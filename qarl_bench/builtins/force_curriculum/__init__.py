@@ -16,17 +16,17 @@ curve too, unless ``curve_budget: curriculum-mean``). The authors' variants are 
 ``stored_action: executed`` (the adversary learns from its clipped action), ``budget_observation:
 force`` (F itself is appended) and ``curve_budget: curriculum-mean``.
 
-The agent, and the map ``budget_fraction``, are in ``force_curriculum_agent.py``, imported (with torch)
+The agent, and the map ``budget_fraction``, are in ``agent.py``, imported (with torch)
 only when a trial trains.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import Field, PositiveFloat, model_validator
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
@@ -70,12 +70,6 @@ class ForceCurriculumParams(SACParams):
         return self
 
 
-def build(params: ForceCurriculumParams, ctx: AgentContext) -> Agent:
-    from qarl_bench.builtins.force_curriculum_agent import ForceCurriculumAgent
-
-    return ForceCurriculumAgent(params, ctx)
-
-
 @hookimpl
 def register_algorithms(registry):
     registry.add_algorithm(AlgorithmComponent(
@@ -83,18 +77,10 @@ def register_algorithms(registry):
         description="RARL whose adversary's force budget follows a curriculum from 0.02 of the bound "
         "to all of it",
         params=ForceCurriculumParams,
-        build=build,
+        build="qarl_bench.builtins.force_curriculum.agent:ForceCurriculumAgent",
         capabilities=Capabilities(needs_adversary=True, scalable_adversary=True, uses_curriculum=True,
                                   default_curriculum="self-paced-gamma", seed_batching=True,
                                   phases_per_iteration=2,
                                   updates_per_env_step=ForceCurriculumParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
-
-
-def __getattr__(attr: str) -> Any:  # the agent's names, for who imports them from here
-    if attr in ("_EpisodeClock", "ForceCurriculumAgent", "budget_fraction"):
-        from qarl_bench.builtins import force_curriculum_agent
-
-        return getattr(force_curriculum_agent, attr)
-    raise AttributeError(f"module {__name__!r} has no attribute {attr!r}")

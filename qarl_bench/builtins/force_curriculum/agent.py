@@ -1,5 +1,5 @@
 """The ``force-curriculum`` algorithm's agent and its map from latent to force budget (imported with
-torch when a trial trains; see ``builtins/force_curriculum.py``)."""
+torch when a trial trains; see ``builtins/force_curriculum/__init__.py``)."""
 
 from __future__ import annotations
 

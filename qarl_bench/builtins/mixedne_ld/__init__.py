@@ -3,18 +3,16 @@ noisy-action robust MDP. The executed action is (1 - delta) * protagonist(s) + d
 with an adversary in the protagonist's own action space (not the environment's force adversary); one
 critic on the mixed action; both actors by preconditioned SGLD. One phase per iteration, in which both
 players learn; evaluation plays the protagonist alone (delta = 0). The learner and its choices (e.g.
-deterministic actors) are described in ``qarl_bench.sac.mixedne``. The agent is in
-``mixedne_ld_agent.py``, imported (with torch) only when a trial trains."""
+deterministic actors) are described in ``learner.py``. The agent is in
+``agent.py``, imported (with torch) only when a trial trains."""
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
 from qarl_bench.api import (
-    Agent,
-    AgentContext,
     AlgorithmComponent,
     Capabilities,
     EnvironmentDecl,
@@ -84,29 +82,15 @@ def validate(params: MixedNEParams, environment: EnvironmentDecl) -> Problems:
     return []
 
 
-def build(params: MixedNEParams, ctx: AgentContext) -> Agent:
-    from qarl_bench.builtins.mixedne_ld_agent import MixedNEAgent
-
-    return MixedNEAgent(params, ctx)
-
-
 @hookimpl
 def register_algorithms(registry):
     registry.add_algorithm(AlgorithmComponent(
         name="mixedne-ld",
         description="MixedNE-LD: noisy-action robust MDP, protagonist and action adversary by SGLD",
         params=MixedNEParams,
-        build=build,
+        build="qarl_bench.builtins.mixedne_ld.agent:MixedNEAgent",
         capabilities=Capabilities(needs_adversary=False, seed_batching=True, phases_per_iteration=1,
                                   updates_per_env_step=MixedNEParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
         validate=validate,
     ))
-
-
-def __getattr__(name: str) -> Any:  # the agent's names, for who imports them from here
-    if name in ("MixedNEAgent",):
-        from qarl_bench.builtins import mixedne_ld_agent
-
-        return getattr(mixedne_ld_agent, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

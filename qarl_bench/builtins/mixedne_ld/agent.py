@@ -1,14 +1,14 @@
 """The ``mixedne-ld`` algorithm's agent (imported with torch when a trial trains; see
-``builtins/mixedne_ld.py``)."""
+``builtins/mixedne_ld/__init__.py``)."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 from qarl_bench.api import AgentContext, Policy
+from qarl_bench.builtins.mixedne_ld.learner import MixedNELearner
 from qarl_bench.errors import UserError
 from qarl_bench.sac import SACFamilyAgent, SACPolicy
-from qarl_bench.sac.mixedne import MixedNELearner
 
 if TYPE_CHECKING:
     from qarl_bench.builtins.mixedne_ld import MixedNEParams

@@ -3,7 +3,7 @@ MDP, in which the executed action is (1 - delta) * protagonist(s) + delta * adve
 
 The adversary acts in the protagonist's own action space. One twin critic Q(s, a) is trained on the
 executed (mixed) action by Adam; the protagonist ascends and the adversary descends
-Q(s, mix(protagonist(s), adversary(s))), both actors by preconditioned SGLD (``qarl_bench.sac.sgld``).
+Q(s, mix(protagonist(s), adversary(s))), both actors by preconditioned SGLD (``sgld.py``).
 
 Actors: deterministic, a = tanh(f(s)) for a batched MLP f, with Gaussian exploration noise of a fixed
 scale on the executed action in training. That is the method's own form (a DDPG-style learner): its
@@ -30,11 +30,11 @@ from typing import Any
 import torch
 from torch import nn
 
+from qarl_bench.builtins.mixedne_ld.sgld import SGLD
 from qarl_bench.sac.buffer import Batch
 from qarl_bench.sac.learner import SAC
 from qarl_bench.sac.nets import BatchedMLP
 from qarl_bench.sac.seeding import torch_streams
-from qarl_bench.sac.sgld import SGLD
 
 SGLD_STREAM = 41  # a seeding tag of its own for the Langevin noise
 

@@ -9,16 +9,16 @@ temperature 0; the adversary plays at its curriculum's current mean temperature 
 and, by default, in the final evaluation (``final_adversary_temperature: zero`` gives it 0 there, as
 the authors' code does).
 
-The agent is in ``qarl_agent.py``, imported (with torch) only when a trial trains.
+The agent is in ``agent.py``, imported (with torch) only when a trial trains.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import Field
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import AlgorithmComponent, Capabilities, added_option
 from qarl_bench.builtins.rarl import RARLParams
 from qarl_bench.hookspecs import hookimpl
 
@@ -37,30 +37,16 @@ class QARLParams(RARLParams):
     )
 
 
-def build(params: QARLParams, ctx: AgentContext) -> Agent:
-    from qarl_bench.builtins.qarl_agent import QARLAgent
-
-    return QARLAgent(params, ctx)
-
-
 @hookimpl
 def register_algorithms(registry):
     registry.add_algorithm(AlgorithmComponent(
         name="qarl",
         description="QARL: RARL with a curriculum over the adversary's entropy temperature",
         params=QARLParams,
-        build=build,
+        build="qarl_bench.builtins.qarl.agent:QARLAgent",
         capabilities=Capabilities(needs_adversary=True, uses_curriculum=True,
                                   default_curriculum="self-paced-gamma", seed_batching=True,
                                   phases_per_iteration=2,
                                   updates_per_env_step=QARLParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
-
-
-def __getattr__(name: str) -> Any:  # the agent, for who imports it from here
-    if name == "QARLAgent":
-        from qarl_bench.builtins import qarl_agent
-
-        return qarl_agent.QARLAgent
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,4 +1,4 @@
-"""The ``qarl`` algorithm's agent (imported with torch when a trial trains; see ``builtins/qarl.py``)."""
+"""The ``qarl`` algorithm's agent (imported with torch when a trial trains; see ``__init__.py``)."""
 
 from __future__ import annotations
 

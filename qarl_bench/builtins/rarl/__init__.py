@@ -1,14 +1,12 @@
 """``rarl``: robust adversarial RL (Pinto et al., 2017) with SAC players. Each iteration an
 adversary phase (only the adversary learns, reward -r) then a protagonist phase, each against the
-other frozen. The agent is in ``rarl_agent.py``, imported (with torch) only when a trial trains."""
+other frozen. The agent is in ``agent.py``, imported (with torch) only when a trial trains."""
 
 from __future__ import annotations
 
-from typing import Any
-
 from pydantic import Field, PositiveFloat, PositiveInt
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
@@ -26,29 +24,15 @@ class RARLParams(SACParams):
     )
 
 
-def build(params: RARLParams, ctx: AgentContext) -> Agent:
-    from qarl_bench.builtins.rarl_agent import RARLAgent
-
-    return RARLAgent(params, ctx)
-
-
 @hookimpl
 def register_algorithms(registry):
     registry.add_algorithm(AlgorithmComponent(
         name="rarl",
         description="RARL with SAC players: alternating adversary and protagonist phases",
         params=RARLParams,
-        build=build,
+        build="qarl_bench.builtins.rarl.agent:RARLAgent",
         capabilities=Capabilities(needs_adversary=True, seed_batching=True,
                                   phases_per_iteration=2,
                                   updates_per_env_step=RARLParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
-
-
-def __getattr__(name: str) -> Any:  # the agent, for who imports it from here
-    if name == "RARLAgent":
-        from qarl_bench.builtins import rarl_agent
-
-        return rarl_agent.RARLAgent
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,12 +1,12 @@
 """``sac``: soft actor-critic against a zero-force adversary, one phase per iteration (the baseline
-every robust method is compared with). The agent is in ``sac_agent.py``, imported (with torch) only
+every robust method is compared with). The agent is in ``agent.py``, imported (with torch) only
 when a trial trains, so that ``validate`` and ``plan`` stay light."""
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
-from qarl_bench.api import Agent, AgentContext, AlgorithmComponent, Capabilities, added_option
+from qarl_bench.api import AlgorithmComponent, Capabilities, added_option
 from qarl_bench.hookspecs import hookimpl
 from qarl_bench.sac import SACParams
 
@@ -21,28 +21,14 @@ class SACAlgorithmParams(SACParams):
     )
 
 
-def build(params: SACAlgorithmParams, ctx: AgentContext) -> Agent:
-    from qarl_bench.builtins.sac_agent import SACAgent
-
-    return SACAgent(params, ctx)
-
-
 @hookimpl
 def register_algorithms(registry):
     registry.add_algorithm(AlgorithmComponent(
         name="sac",
         description="soft actor-critic with no adversary (one phase of episodes per iteration)",
         params=SACAlgorithmParams,
-        build=build,
+        build="qarl_bench.builtins.sac.agent:SACAgent",
         capabilities=Capabilities(seed_batching=True, phases_per_iteration=1,
                                   updates_per_env_step=SACAlgorithmParams().update_rate()),
         update_rate=lambda params: params.update_rate(),
     ))
-
-
-def __getattr__(name: str) -> Any:  # the agent, for who imports it from here
-    if name == "SACAgent":
-        from qarl_bench.builtins import sac_agent
-
-        return sac_agent.SACAgent
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

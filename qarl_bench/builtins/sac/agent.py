@@ -1,4 +1,4 @@
-"""The ``sac`` algorithm's agent (imported with torch when a trial trains; see ``builtins/sac.py``)."""
+"""The ``sac`` algorithm's agent (imported with torch when a trial trains; see ``__init__.py``)."""
 
 from __future__ import annotations
 
