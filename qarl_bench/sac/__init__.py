@@ -4,6 +4,7 @@ algorithm (SAC, RARL, QARL, Force-Curriculum, CAT, MixedNE-LD) shares.
 - ``SACParams``: the settings of every player (the QARL paper's defaults); subclass it to add your
   method's fields. It lives in ``sac.params``, without torch, so registering a plugin stays light.
 - ``SACFamilyAgent`` / ``TwoPhaseAgent``: an ``Agent`` with K environments and SAC players;
+  ``CurriculumAgent``: a ``TwoPhaseAgent`` with one curriculum per seed (QARL, Force-Curriculum);
   ``EpisodePlan``, ``PhaseResult``, ``run_phase``, ``ActionTransform``: the rollouts.
 - ``SAC``, ``SACPolicy``, ``ReplayBuffer``, the networks; seeding: ``numpy_streams`` /
   ``torch_streams`` and their checkpoint helpers.
@@ -18,6 +19,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 _WHERE = {
+    "CurriculumAgent": "curriculum",
     "EpisodePlan": "agent", "SACFamilyAgent": "agent", "SACPolicy": "agent", "TwoPhaseAgent": "agent",
     "Batch": "buffer", "ReplayBuffer": "buffer", "make_rows": "buffer",
     "ActionTransform": "engine", "PhaseResult": "engine", "run_phase": "engine",
@@ -49,6 +51,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # for editors and type checkers
     from qarl_bench.sac.agent import EpisodePlan, SACFamilyAgent, SACPolicy, TwoPhaseAgent  # noqa: F401
     from qarl_bench.sac.buffer import Batch, ReplayBuffer, make_rows  # noqa: F401
+    from qarl_bench.sac.curriculum import CurriculumAgent  # noqa: F401
     from qarl_bench.sac.engine import ActionTransform, PhaseResult, run_phase  # noqa: F401
     from qarl_bench.sac.learner import SAC  # noqa: F401
     from qarl_bench.sac.nets import BatchedLinear, BatchedMLP, TanhGaussianActor, TwinCritic  # noqa: F401

@@ -178,6 +178,12 @@ class SelfPacedGamma(Curriculum):
         return True
 
 
+def default_teacher(ctx: CurriculumContext) -> SelfPacedGamma:
+    """The self-paced Gamma teacher at its defaults (QARL's): the ``fallback_curriculum`` of QARL and
+    Force-Curriculum built without a curriculum (directly, e.g. in a test)."""
+    return SelfPacedGamma(SelfPacedGammaParams(), ctx)
+
+
 class ReducedSamplingGamma(SelfPacedGamma):
     """The same teacher, but one value per iteration shared by all its episodes."""
 

@@ -5,23 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
-from qarl_bench.api import AgentContext, CurriculumContext, Policy, TwoPlayerEnv
-from qarl_bench.builtins.curricula.params import SelfPacedGammaParams
-from qarl_bench.builtins.curricula.self_paced import SelfPacedGamma
-from qarl_bench.sac import (
-    EpisodePlan,
-    PhaseResult,
-    SACPolicy,
-    TwoPhaseAgent,
-    load_numpy_states,
-    numpy_states,
-    numpy_streams,
-)
+from qarl_bench.api import AgentContext, Policy, TwoPlayerEnv
+from qarl_bench.builtins.curricula.self_paced import default_teacher
+from qarl_bench.sac import CurriculumAgent, EpisodePlan, PhaseResult, SACPolicy
 
 if TYPE_CHECKING:
     from qarl_bench.builtins.force_curriculum import ForceCurriculumParams
@@ -82,18 +73,13 @@ class _Limited:
         return action * limit if self.scale else np.clip(action, -limit, limit)
 
 
-class ForceCurriculumAgent(TwoPhaseAgent):
+class ForceCurriculumAgent(CurriculumAgent):
+    fallback_curriculum = staticmethod(default_teacher)
+
     def __init__(self, params: ForceCurriculumParams, ctx: AgentContext):
         make_env = ctx.make_env
         ctx = dataclasses.replace(ctx, make_env=lambda: _EpisodeClock(make_env()))
         super().__init__(params, ctx, with_adversary=True, obs_extra=1)
-        if ctx.curriculum is not None:
-            self.curricula = [ctx.curriculum() for _ in self.seeds]
-        else:
-            cctx = CurriculumContext(ctx.budget.iterations, ctx.budget.episodes_per_phase,
-                                     ctx.spec.gamma, ctx.spec.horizon)
-            self.curricula = [SelfPacedGamma(SelfPacedGammaParams(), cctx) for _ in self.seeds]
-        self.curriculum_rngs = numpy_streams(self.seeds, "curriculum")
         self.latents = np.zeros((self.k, ctx.budget.episodes_per_phase))
         self.budget = np.ones_like(self.latents)
         self._budget_t = torch.ones(self.k, self.latents.shape[1], 1, device=self.device)
@@ -111,9 +97,7 @@ class ForceCurriculumAgent(TwoPhaseAgent):
     # --- an iteration ------------------------------------------------------------------------------
     def plan(self, iteration: int) -> EpisodePlan:
         n = self.ctx.budget.episodes_per_phase
-        self.latents = np.stack(
-            [c.sample(n, rng) for c, rng in zip(self.curricula, self.curriculum_rngs, strict=True)]
-        )
+        self.latents = self.draw(n)
         self.budget = budget_fraction(self.latents, self.params)
         self._budget_t = torch.as_tensor(self.budget, dtype=torch.float32,
                                          device=self.device).unsqueeze(-1)
@@ -145,17 +129,13 @@ class ForceCurriculumAgent(TwoPhaseAgent):
     def finish(
         self, iteration: int, adversary_phase: PhaseResult, protagonist_phase: PhaseResult
     ) -> list[dict[str, float]]:
-        out = []
-        for s, curriculum in enumerate(self.curricula):
-            latents = np.concatenate([phase[s][0] for phase in self._pairs])
-            returns = np.concatenate([phase[s][1] for phase in self._pairs])
-            # The curve records the state this iteration trained with, before the teacher moves.
-            row = {f"curriculum/{k}": float(v) for k, v in curriculum.log_state().items()}
-            self.curve_fraction[s] = float(budget_fraction(curriculum.mean(), self.params))
-            curriculum.observe(latents, returns)
-            curriculum.end_iteration(iteration)
+        latents = [np.concatenate([phase[s][0] for phase in self._pairs]) for s in range(self.k)]
+        returns = [np.concatenate([phase[s][1] for phase in self._pairs]) for s in range(self.k)]
+        # The budget of the mean latent this iteration trained with, before the teacher moves.
+        self.curve_fraction[:] = budget_fraction(self.curriculum_mean(), self.params)
+        out = self.teach(iteration, latents, returns)
+        for s, row in enumerate(out):
             row["force/budget"] = float(self.budget[s].mean())
-            out.append(row)
         self._pairs = []
         return out
 
@@ -178,15 +158,3 @@ class ForceCurriculumAgent(TwoPhaseAgent):
         own = SACPolicy(self.adversary_player, self.evaluation_rngs["adversary"],
                         lambda: self.curve_fraction * self.observed_unit)
         return _Limited(own, lambda: self.curve_fraction, self.params.force_limit == "scale")
-
-    # --- checkpoint (at iteration boundaries, where latents and pairs are spent) ------------------
-    def extra_state(self) -> dict[str, Any]:
-        return {
-            "curricula": [c.state_dict() for c in self.curricula],
-            "curriculum_rngs": numpy_states(self.curriculum_rngs),
-        }
-
-    def load_extra_state(self, state: dict[str, Any]) -> None:
-        for c, s in zip(self.curricula, state["curricula"], strict=True):
-            c.load_state_dict(s)
-        load_numpy_states(self.curriculum_rngs, state["curriculum_rngs"])

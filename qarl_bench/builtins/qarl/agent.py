@@ -2,45 +2,29 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from qarl_bench.api import AgentContext, CurriculumContext
-from qarl_bench.builtins.curricula.params import SelfPacedGammaParams
-from qarl_bench.builtins.curricula.self_paced import SelfPacedGamma
-from qarl_bench.sac import (
-    EpisodePlan,
-    PhaseResult,
-    SACPolicy,
-    TwoPhaseAgent,
-    load_numpy_states,
-    numpy_states,
-    numpy_streams,
-)
+from qarl_bench.api import AgentContext
+from qarl_bench.builtins.curricula.self_paced import default_teacher
+from qarl_bench.sac import CurriculumAgent, EpisodePlan, PhaseResult, SACPolicy
 
 if TYPE_CHECKING:
     from qarl_bench.builtins.qarl import QARLParams
 
 
-class QARLAgent(TwoPhaseAgent):
+class QARLAgent(CurriculumAgent):
+    fallback_curriculum = staticmethod(default_teacher)
+
     def __init__(self, params: QARLParams, ctx: AgentContext):
         super().__init__(params, ctx, with_adversary=True, obs_extra=1,
                          protagonist_learns_temperature=not params.homogeneous,
                          adversary_learns_temperature=False)
-        if ctx.curriculum is not None:
-            self.curricula = [ctx.curriculum() for _ in self.seeds]
-        else:
-            cctx = CurriculumContext(ctx.budget.iterations, ctx.budget.episodes_per_phase,
-                                     ctx.spec.gamma, ctx.spec.horizon)
-            self.curricula = [SelfPacedGamma(SelfPacedGammaParams(), cctx) for _ in self.seeds]
-        self.curriculum_rngs = numpy_streams(self.seeds, "curriculum")
 
     def plan(self, iteration: int) -> EpisodePlan:
         n = self.ctx.budget.episodes_per_phase
-        temperatures = np.stack(
-            [c.sample(n, rng) for c, rng in zip(self.curricula, self.curriculum_rngs, strict=True)]
-        )
+        temperatures = self.draw(n)
         return EpisodePlan(
             values=temperatures,
             adversary_temperatures=temperatures,
@@ -51,15 +35,13 @@ class QARLAgent(TwoPhaseAgent):
     def finish(
         self, iteration: int, adversary_phase: PhaseResult, protagonist_phase: PhaseResult
     ) -> list[dict[str, float]]:
-        out = []
-        for s, curriculum in enumerate(self.curricula):
-            # The curve records the state this iteration trained with, before the teacher moves.
-            out.append({f"curriculum/{k}": float(v) for k, v in curriculum.log_state().items()})
+        values, returns = [], []
+        for s in range(self.k):
             v_a, j_a = adversary_phase.pairs(s)
             v_p, j_p = protagonist_phase.pairs(s)
-            curriculum.observe(np.concatenate([v_a, v_p]), np.concatenate([j_a, j_p]))
-            curriculum.end_iteration(iteration)
-        return out
+            values.append(np.concatenate([v_a, v_p]))
+            returns.append(np.concatenate([j_a, j_p]))
+        return self.teach(iteration, values, returns)
 
     def protagonist_extra(self) -> np.ndarray:
         return np.zeros(self.k)
@@ -69,22 +51,8 @@ class QARLAgent(TwoPhaseAgent):
             return np.zeros(self.k)
         return self.curriculum_mean()
 
-    def curriculum_mean(self) -> np.ndarray:
-        return np.array([c.mean() for c in self.curricula])
-
     def curve_adversary(self) -> SACPolicy | None:
         if self.adversary_player is None:
             return None
         return SACPolicy(self.adversary_player, self.evaluation_rngs["adversary"],
                          self.curriculum_mean)
-
-    def extra_state(self) -> dict[str, Any]:
-        return {
-            "curricula": [c.state_dict() for c in self.curricula],
-            "curriculum_rngs": numpy_states(self.curriculum_rngs),
-        }
-
-    def load_extra_state(self, state: dict[str, Any]) -> None:
-        for c, s in zip(self.curricula, state["curricula"], strict=True):
-            c.load_state_dict(s)
-        load_numpy_states(self.curriculum_rngs, state["curriculum_rngs"])
