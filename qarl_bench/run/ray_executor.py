@@ -76,6 +76,7 @@ def _ray():
 def replay_bytes(job: GroupJob) -> int:
     """Bytes of the group's replay buffers when full: players x seeds x capacity x row (fp32)."""
     from qarl_bench.registry import default_registry
+    from qarl_bench.sac.layout import RowLayout
 
     registry = default_registry()
     first = job.trials[0]
@@ -90,7 +91,7 @@ def replay_bytes(job: GroupJob) -> int:
     players = [spec.protagonist_action_dim]
     if algorithm.capabilities.needs_adversary:
         players.append(spec.adversary_action_dim)
-    return sum(len(job.trials) * capacity * (2 * obs + act + 3) * 4 for act in players)
+    return sum(len(job.trials) * capacity * RowLayout(obs, act).width * 4 for act in players)
 
 
 _specs: dict[str, Any] = {}

@@ -22,6 +22,7 @@ _WHERE = {
     "CurriculumAgent": "curriculum",
     "EpisodePlan": "agent", "SACFamilyAgent": "agent", "SACPolicy": "agent", "TwoPhaseAgent": "agent",
     "Batch": "buffer", "ReplayBuffer": "buffer", "make_rows": "buffer",
+    "RowLayout": "layout",
     "ActionTransform": "engine", "PhaseResult": "engine", "run_phase": "engine",
     "SAC": "learner",
     "SACParams": "params",
@@ -53,6 +54,7 @@ if TYPE_CHECKING:  # for editors and type checkers
     from qarl_bench.sac.buffer import Batch, ReplayBuffer, make_rows  # noqa: F401
     from qarl_bench.sac.curriculum import CurriculumAgent  # noqa: F401
     from qarl_bench.sac.engine import ActionTransform, PhaseResult, run_phase  # noqa: F401
+    from qarl_bench.sac.layout import RowLayout  # noqa: F401
     from qarl_bench.sac.learner import SAC  # noqa: F401
     from qarl_bench.sac.nets import BatchedLinear, BatchedMLP, TanhGaussianActor, TwinCritic  # noqa: F401
     from qarl_bench.sac.params import SACParams  # noqa: F401

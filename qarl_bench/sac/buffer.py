@@ -1,9 +1,11 @@
 """A replay buffer per seed, all K of them in one tensor (K, capacity, row) on the device.
 
-A row is one transition laid out flat: [obs, action, reward, next_obs, done, temperature]. Storing
-it as one row makes inserting a step of K environments one indexed write and sampling a batch one
-gather. The K seeds insert together (the training rollouts keep them in lockstep), so one write
-position serves all of them; sampling draws each seed's indices from that seed's own generator.
+A row is one transition laid out flat: [obs, action, reward, next_obs, done, temperature] (where
+each lies: ``sac.layout.RowLayout``, the one place that says it; ``make_rows`` and the rollouts
+follow it). Storing it as one row makes inserting a step of K environments one indexed write and
+sampling a batch one gather. The K seeds insert together (the training rollouts keep them in
+lockstep), so one write position serves all of them; sampling draws each seed's indices from that
+seed's own generator.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from typing import Any
 
 import numpy as np
 import torch
+
+from qarl_bench.sac.layout import RowLayout
 
 
 @dataclass
@@ -29,7 +33,8 @@ class Batch:
 class ReplayBuffer:
     def __init__(self, k: int, capacity: int, obs_dim: int, act_dim: int, device: torch.device):
         self.k, self.capacity, self.obs_dim, self.act_dim = k, capacity, obs_dim, act_dim
-        self.row_dim = 2 * obs_dim + act_dim + 3
+        self.layout = RowLayout(obs_dim, act_dim)
+        self.row_dim = self.layout.width
         self.device = torch.device(device)
         self.data = torch.zeros(k, capacity, self.row_dim, device=self.device)
         self.pos = 0
@@ -55,14 +60,14 @@ class ReplayBuffer:
     def gather(self, index: torch.Tensor) -> Batch:
         """The transitions at ``index`` (K, B): one gather, split into views by field."""
         rows = self.data[self._seeds, index]
-        o, a = self.obs_dim, self.act_dim
+        layout = self.layout
         return Batch(
-            obs=rows[..., :o],
-            action=rows[..., o : o + a],
-            reward=rows[..., o + a],
-            next_obs=rows[..., o + a + 1 : 2 * o + a + 1],
-            done=rows[..., 2 * o + a + 1],
-            temperature=rows[..., 2 * o + a + 2],
+            obs=rows[..., : layout.obs],
+            action=rows[..., layout.action],
+            reward=rows[..., layout.reward],
+            next_obs=rows[..., layout.next_obs],
+            done=rows[..., layout.done],
+            temperature=rows[..., layout.temperature],
         )
 
     def state_dict(self) -> dict[str, Any]:

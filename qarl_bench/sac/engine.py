@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from qarl_bench.api import TwoPlayerEnv
+from qarl_bench.sac.layout import RowLayout
 from qarl_bench.sac.learner import SAC
 
 
@@ -148,19 +149,20 @@ def run_phase(
     # the next step's observations (the transitions are stored once the resets have given those).
     # Per-episode quantities change only at resets, so they are looked up only then.
     obs_dim, own_dim = spec.obs_dim, learning.act_dim
-    row_dim = 2 * expected_obs + own_dim + 3
+    layout = RowLayout(expected_obs, own_dim)
+    row_dim, at_reward, at_done, at_temperature = (layout.width, layout.reward, layout.done,
+                                                   layout.temperature)
     rows = np.zeros((k, row_dim), dtype=np.float32)
     x = np.zeros((k, expected_obs), dtype=np.float32)  # the players' observation (and value)
     stage = np.zeros(k * (row_dim + expected_obs), dtype=np.float32)
     staged_rows = stage[: k * row_dim].reshape(k, row_dim)
     staged_x = stage[k * row_dim :].reshape(k, expected_obs)
-    at_reward = expected_obs + own_dim
-    nx = rows[:, at_reward + 1 : at_reward + 1 + expected_obs]
+    nx = rows[:, layout.next_obs]
     powers = gamma ** np.arange(steps + 1)  # gamma**t for the discounted returns
     slot = np.zeros(k, dtype=np.int64)
     value = None if values is None else values[:, 0].copy()
     factor = scale[:, 0][:, None].copy()  # adversary_scale of each seed's episode
-    rows[:, -1] = temperatures[:, 0]
+    rows[:, at_temperature] = temperatures[:, 0]
     obs = np.stack([env.reset(int(rng.integers(2**31))) for env, rng in zip(envs, episode_rngs,
                                                                             strict=True)])
     ep_return, ep_discounted, ep_t = np.zeros(k), np.zeros(k), np.zeros(k, dtype=np.int64)
@@ -186,7 +188,7 @@ def run_phase(
         if store_executed:
             own = e_p if learning is protagonist else e_a
         host = download(torch.cat([own, e_p] + ([] if e_a is None else [e_a]), dim=1))
-        rows[:, expected_obs:at_reward] = host[:, :own_dim]
+        rows[:, layout.action] = host[:, :own_dim]
         executed = host[:, own_dim:].astype(np.float64)
         e_p_np = executed[:, : e_p.shape[1]]
         e_a_np = None
@@ -197,7 +199,7 @@ def run_phase(
         next_obs = np.empty_like(obs)
         for i, env in enumerate(envs):
             o, r, term, trunc = env.step(e_p_np[i], None if e_a_np is None else e_a_np[i])
-            next_obs[i], reward[i], rows[i, -2], ended[i] = o, r, term, term or trunc
+            next_obs[i], reward[i], rows[i, at_done], ended[i] = o, r, term, term or trunc
         rows[:, at_reward] = sign * reward
         nx[:, :obs_dim] = next_obs
         if value is not None:
@@ -221,7 +223,7 @@ def run_phase(
                 if value is not None:
                     value[i] = values[i, n]
                 factor[i] = scale[i, n]
-                rows[i, -1] = temperatures[i, n]
+                rows[i, at_temperature] = temperatures[i, n]
                 ep_return[i] = ep_discounted[i] = 0.0
                 ep_t[i] = 0
         if t + 1 == steps:

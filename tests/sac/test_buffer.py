@@ -52,3 +52,16 @@ def test_state_round_trip():
     other = ReplayBuffer(2, 10, 2, 1, "cpu")
     other.load_state_dict(buf.state_dict())
     assert torch.equal(other.data, buf.data) and other.size == 3 and other.pos == 3
+
+
+def test_make_rows_lays_every_field_where_the_row_layout_says():
+    from qarl_bench.sac.layout import RowLayout
+
+    layout = RowLayout(obs=3, act=2)
+    obs, action, next_obs = np.array([[1.0, 2, 3]]), np.array([[4.0, 5]]), np.array([[6.0, 7, 8]])
+    row = make_rows(obs, action, np.array([9.0]), next_obs, np.array([1.0]), np.array([0.5]))[0]
+    assert row.shape == (layout.width,) == (11,)
+    assert row[:3].tolist() == [1, 2, 3] and row[layout.action].tolist() == [4, 5]
+    assert row[layout.reward] == 9 and row[layout.next_obs].tolist() == [6, 7, 8]
+    assert row[layout.done] == 1 and row[layout.temperature] == 0.5
+    assert ReplayBuffer(1, 2, 3, 2, "cpu").row_dim == layout.width
