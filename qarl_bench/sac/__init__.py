@@ -6,8 +6,8 @@ algorithm (SAC, RARL, QARL, Force-Curriculum, CAT, MixedNE-LD) shares.
 - ``SACFamilyAgent`` / ``TwoPhaseAgent``: an ``Agent`` with K environments and SAC players;
   ``CurriculumAgent``: a ``TwoPhaseAgent`` with one curriculum per seed (QARL, Force-Curriculum);
   ``EpisodePlan``, ``PhaseResult``, ``run_phase``, ``ActionTransform``: the rollouts.
-- ``SAC``, ``SACPolicy``, ``ReplayBuffer``, the networks; seeding: ``numpy_streams`` /
-  ``torch_streams`` and their checkpoint helpers.
+- ``SAC``, ``SACPolicy``, ``ReplayBuffer`` (its rows: ``RowLayout``), the networks; seeding:
+  ``numpy_streams`` / ``torch_streams`` and their checkpoint helpers.
 
 Names are imported on first use, so ``from qarl_bench.sac import SACParams`` does not import torch
 (``validate``, ``plan`` and ``plugins`` read every algorithm's params and never train).
