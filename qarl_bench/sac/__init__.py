@@ -4,9 +4,10 @@ algorithm (SAC, RARL, QARL, Force-Curriculum, CAT, MixedNE-LD) shares.
 - ``SACParams``: the settings of every player (the QARL paper's defaults); subclass it to add your
   method's fields. It lives in ``sac.params``, without torch, so registering a plugin stays light.
 - ``SACFamilyAgent`` / ``TwoPhaseAgent``: an ``Agent`` with K environments and SAC players;
+  ``CurriculumAgent``: a ``TwoPhaseAgent`` with one curriculum per seed (QARL, Force-Curriculum);
   ``EpisodePlan``, ``PhaseResult``, ``run_phase``, ``ActionTransform``: the rollouts.
-- ``SAC``, ``SACPolicy``, ``ReplayBuffer``, the networks; seeding: ``numpy_streams`` /
-  ``torch_streams`` and their checkpoint helpers.
+- ``SAC``, ``SACPolicy``, ``ReplayBuffer`` (its rows: ``RowLayout``), the networks; seeding:
+  ``numpy_streams`` / ``torch_streams`` and their checkpoint helpers.
 
 Names are imported on first use, so ``from qarl_bench.sac import SACParams`` does not import torch
 (``validate``, ``plan`` and ``plugins`` read every algorithm's params and never train).
@@ -18,8 +19,10 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 _WHERE = {
+    "CurriculumAgent": "curriculum",
     "EpisodePlan": "agent", "SACFamilyAgent": "agent", "SACPolicy": "agent", "TwoPhaseAgent": "agent",
     "Batch": "buffer", "ReplayBuffer": "buffer", "make_rows": "buffer",
+    "RowLayout": "layout",
     "ActionTransform": "engine", "PhaseResult": "engine", "run_phase": "engine",
     "SAC": "learner",
     "SACParams": "params",
@@ -49,7 +52,9 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # for editors and type checkers
     from qarl_bench.sac.agent import EpisodePlan, SACFamilyAgent, SACPolicy, TwoPhaseAgent  # noqa: F401
     from qarl_bench.sac.buffer import Batch, ReplayBuffer, make_rows  # noqa: F401
+    from qarl_bench.sac.curriculum import CurriculumAgent  # noqa: F401
     from qarl_bench.sac.engine import ActionTransform, PhaseResult, run_phase  # noqa: F401
+    from qarl_bench.sac.layout import RowLayout  # noqa: F401
     from qarl_bench.sac.learner import SAC  # noqa: F401
     from qarl_bench.sac.nets import BatchedLinear, BatchedMLP, TanhGaussianActor, TwinCritic  # noqa: F401
     from qarl_bench.sac.params import SACParams  # noqa: F401
