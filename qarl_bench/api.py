@@ -11,9 +11,9 @@ Array conventions: observations are float64 numpy arrays of shape (obs_dim,) for
 from __future__ import annotations
 
 import abc
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Annotated, Any, Literal, Protocol
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Protocol
 
 import numpy as np
 from pydantic import (
@@ -659,8 +659,154 @@ class ReporterComponent:
     point it stores, and ``sink.close()`` at the end."""
 
 
+# --------------------------------------------------------------------------------------------------
+# Running: the options of a run, the events a trial group sends, the executor that runs the groups
+# --------------------------------------------------------------------------------------------------
+
+if TYPE_CHECKING:  # the host's types; an executor only passes them on
+    from qarl_bench.run.cost import Calibration
+    from qarl_bench.run.evaluation import EvalRow
+    from qarl_bench.run.worker import GroupJob
+
+MAX_RETRIES = 2
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How ``run_plan`` runs a plan: what ``qarl-bench run``'s options say (README, "Using it")."""
+
+    jobs: int | None = None  # worker processes (None: the core count)
+    executor: str = "local"  # the executor component's name
+    rerun_failed: bool = False  # run the trials stored failed again
+    seed_batch: int | None = None  # seeds trained together in one process (None: chosen per group)
+    live: bool | None = None  # the live table (None: when the output is a terminal)
+    live_reporters: tuple[str, ...] = ()  # reporters that follow the run (``run --live NAME``)
+    timeout: float | None = None  # seconds per group attempt (None: the suite's ``budget.timeout``)
+    max_retries: int = MAX_RETRIES  # a group whose worker died is retried this many times
+    executor_options: Mapping[str, Any] = field(default_factory=dict)  # for the executor's ``make``
+    calibration: Calibration | None = None  # this host's (``run.cost``): the ETA starts from its estimate
+
+
+@dataclass(frozen=True)
+class CurveEvent:
+    """One seed's learning-curve point: its counters (env steps, updates, wall_s) and scalars."""
+
+    trial_id: str
+    iteration: int
+    counters: dict[str, Any]
+    metrics: dict[str, float]
+
+
+@dataclass(frozen=True)
+class DigestEvent:
+    """One seed's iteration as 16 hex digits (what ``qarl-bench verify`` compares)."""
+
+    trial_id: str
+    iteration: int
+    digest: str
+
+
+@dataclass(frozen=True)
+class TruncateEvent:
+    """A resumed group continues after ``iteration``: the curve rows past it are dropped."""
+
+    trial_id: str
+    iteration: int
+
+
+@dataclass(frozen=True)
+class EvalEvent:
+    """One evaluation point of one seed (a ``run.evaluation.EvalRow``)."""
+
+    trial_id: str
+    row: EvalRow
+
+
+@dataclass(frozen=True)
+class ProgressEvent:
+    """Where a group is: ``phase`` "starting", "train" (with ``iteration`` of ``iterations``),
+    "evaluate" (with ``point`` of ``points``), or an executor's own (e.g. "retry 1 on HOST")."""
+
+    group_id: str
+    phase: str
+    iteration: int | None = None  # iterations trained so far
+    iterations: int | None = None
+    env_steps_per_s: float | None = None
+    point: int | None = None  # evaluation points played so far
+    points: int | None = None
+
+
+@dataclass(frozen=True)
+class LogEvent:
+    """A line for the user about a group (e.g. a worker that died and is retried)."""
+
+    group_id: str
+    line: str
+
+
+Event = CurveEvent | DigestEvent | TruncateEvent | EvalEvent | ProgressEvent | LogEvent
+"""What a trial group sends the driver while it runs. Frozen dataclasses of plain values: they pickle,
+so they travel through pipes, queues and Ray. The first four write the store (``STORED_EVENTS``)."""
+
+STORED_EVENTS = (CurveEvent, DigestEvent, TruncateEvent, EvalEvent)
+
+OnEvent = Callable[[Event], None]
+
+
+@dataclass
+class GroupResult:
+    """How one attempt at a trial group ended; ``counters`` has one dict per trial of the group."""
+
+    ok: bool
+    error: str | None
+    counters: list[dict[str, Any]]
+    events: int = 0  # events this attempt emitted before its result (an executor delivers them all)
+    fatal: bool = False  # the run folder cannot be written: the driver stops the run (error says why)
+    # per trial, the rows it must have in the store: {"iterations": n, "evaluations": [[kind, point]]}
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    # every event of the attempt, carried by the result when its transport broke (the ray executor's
+    # events queue died): the driver stores them from here instead
+    replay: list[Event] = field(default_factory=list)
+
+    @classmethod
+    def failure(cls, job: GroupJob, reason: str) -> GroupResult:
+        """The group failed with ``reason`` (one line for the user, or a traceback) before it ended."""
+        return cls(False, reason, [{} for _ in job.trials])
+
+
+Work = Callable[["GroupJob", OnEvent], GroupResult]
+"""``work(job, on_event) -> GroupResult``: trains (or resumes) and evaluates one group, handing every
+event to ``on_event`` before it returns; it never raises (a failure is a failed result). It pickles
+(a module-level function), so an executor may send it to another process with the job."""
+
+
+class Executor(Protocol):
+    """Runs trial groups and hands their events and results back to the driver.
+
+    ``run(jobs, work, on_event)`` runs each job (a group: ``job.id``, ``job.trials``, ``job.run_dir``,
+    ``job.timeout`` seconds per attempt or None, ``job.max_retries``; it pickles) by calling
+    ``work(job, emit)`` wherever it likes, and yields ``(job, result)`` as each group ends, in any
+    order. Every event of an attempt reaches ``on_event``, in the order it was emitted and in the
+    driver's thread (the one iterating ``run``), before that attempt's result is yielded
+    (``result.events`` says how many there were); an executor that cannot deliver them returns them in
+    ``result.replay``. An executor that stops a group (a timeout, a dead worker past its retries)
+    yields ``GroupResult.failure(job, reason)``. ``stop()`` ends every group still running (Ctrl-C);
+    the driver calls it, then stops iterating. The store and the run folder's files are the driver's:
+    an executor writes neither.
+    """
+
+    def run(self, jobs: Sequence[GroupJob], work: Work, on_event: OnEvent
+            ) -> Iterator[tuple[GroupJob, GroupResult]]: ...
+
+    def stop(self) -> None: ...
+
+
 @dataclass(frozen=True)
 class ExecutorComponent:
+    """An executor: ``make(jobs, **options) -> Executor``; ``jobs`` is ``--jobs`` (or the core count),
+    ``options`` what the command line gives that executor (the ray executor's ``address``, ``cpus``,
+    ``gpus``, ``memory``)."""
+
     name: str
     description: str
-    make: Callable[..., Any]  # make(jobs: int, **options) -> Executor (see qarl_bench.run.executor)
+    make: Callable[..., Executor]

@@ -439,6 +439,7 @@ def _run_dir(plan, args: argparse.Namespace) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from qarl_bench.api import RunOptions
     from qarl_bench.run.driver import run_plan
     from qarl_bench.suite.resolve import resolve_file
 
@@ -454,11 +455,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     calibration = _calibration(plan)  # one estimate for the guard and the ETA, as plan prints it
     _confirm(plan, args, calibration, registry)
     out = _run_dir(plan, args)
-    summary = run_plan(plan, out, jobs=args.jobs, executor=args.executor,
-                       rerun_failed=args.rerun_failed, seed_batch=args.seed_batch,
-                       live=False if args.plain else None, live_reporters=tuple(args.live),
-                       timeout=args.timeout, max_retries=args.max_retries, registry=registry,
-                       calibration=calibration, executor_options=options)
+    summary = run_plan(plan, out, RunOptions(
+        jobs=args.jobs, executor=args.executor, rerun_failed=args.rerun_failed,
+        seed_batch=args.seed_batch, live=False if args.plain else None,
+        live_reporters=tuple(args.live), timeout=args.timeout, max_retries=args.max_retries,
+        executor_options=options, calibration=calibration), registry=registry)
     print(f"{out}: {_summary_words(summary)}")
     if summary.failed and not summary.interrupted:
         print(f"failed trials keep their tracebacks in {out}/results.sqlite and "

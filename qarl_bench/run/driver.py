@@ -3,10 +3,26 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import inspect
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from qarl_bench.api import (
+    MAX_RETRIES,  # noqa: F401 (re-exported)
+    STORED_EVENTS,
+    CurveEvent,
+    DigestEvent,
+    EvalEvent,
+    Event,
+    Executor,
+    GroupResult,
+    LogEvent,
+    ProgressEvent,
+    RunOptions,
+    TruncateEvent,
+)
 from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.run.batching import _by_batch, batch_size, default_jobs  # noqa: F401 (re-exported)
@@ -14,11 +30,9 @@ from qarl_bench.run.cost import group_parts
 from qarl_bench.run.invocations import Invocation
 from qarl_bench.run.manifest import write_manifest
 from qarl_bench.run.progress import Progress
-from qarl_bench.run.worker import GroupJob, GroupResult, group_id
+from qarl_bench.run.worker import GroupJob, group_id, run_group
 from qarl_bench.store import RunLock, Store
 from qarl_bench.suite.plan import Plan, Trial
-
-MAX_RETRIES = 2
 
 
 @dataclass
@@ -54,13 +68,10 @@ def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
         (folder / "group.txt").write_text(job.id + "\n")
 
 
-def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str = "local",
-             rerun_failed: bool = False, seed_batch: int | None = None,
-             live: bool | None = None, live_reporters: tuple[str, ...] = (),
-             timeout: float | None = None, max_retries: int = MAX_RETRIES,
-             registry: Registry | None = None, calibration=None,
-             executor_options: dict | None = None) -> RunSummary:
-    """Run (or resume) a plan into ``run_dir``.
+def run_plan(plan: Plan, run_dir: Path, options: RunOptions | None = None, *,
+             registry: Registry | None = None, **changes) -> RunSummary:
+    """Run (or resume) a plan into ``run_dir`` as ``options`` say (``api.RunOptions``; keywords
+    change single fields: ``run_plan(plan, out, executor="inline", live=False)``).
 
     ``timeout`` (seconds per group attempt) overrides the suite's ``budget.timeout``; a worker that dies
     is replaced and its group retried from its last checkpoint ``max_retries`` times. ``registry``
@@ -68,17 +79,18 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
     (``qarl_bench.run.cost``), for an ETA that starts from the plan's estimate. ``executor_options``
     go to the executor's ``make`` (the ray executor's address and resources).
     """
+    options = dataclasses.replace(options or RunOptions(), **changes)
     run_dir = Path(run_dir)
     registry = registry or default_registry()
-    executor_component = registry.find("executor", executor)
+    executor_component = registry.find("executor", options.executor)
     if executor_component is None:
         from qarl_bench.errors import UserError, did_you_mean
 
         known = registry.names("executor")
-        raise UserError(f"unknown executor {executor!r}{did_you_mean(executor, known)}; "
-                        f"known: {', '.join(known)}")
+        raise UserError(f"unknown executor {options.executor!r}"
+                        f"{did_you_mean(options.executor, known)}; known: {', '.join(known)}")
     sinks = []
-    for name in live_reporters:
+    for name in options.live_reporters:
         component = registry.find("reporter", name)
         if component is None or component.live is None:
             from qarl_bench.errors import UserError, did_you_mean
@@ -91,9 +103,8 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
         with RunLock(run_dir):
             store = Store(run_dir / "results.sqlite")
             try:
-                return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
-                                   rerun_failed, seed_batch, live, sinks, timeout, max_retries,
-                                   registry, calibration, executor_options or {})
+                return _run_locked(plan, run_dir, store, options, executor_component.make, sinks,
+                                   registry)
             finally:
                 store.close()
                 for sink in sinks:
@@ -115,11 +126,14 @@ def _remove_temporaries(run_dir: Path) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def _run_locked(plan, run_dir, store, *args, **kwargs):
-    """One invocation, recorded in the store's invocations tables (``run.invocations``)."""
+def _run_locked(plan: Plan, run_dir: Path, store: Store, options: RunOptions, make_executor,
+                sinks=(), registry: Registry | None = None) -> RunSummary:
+    """One invocation, recorded in the store's invocations tables (``run.invocations``).
+    ``make_executor(jobs, **options.executor_options)`` is the executor component's ``make``."""
     invocation = Invocation(store.db, write_manifest(run_dir, plan, store))
     try:
-        summary = _run_invocation(plan, run_dir, store, invocation, *args, **kwargs)
+        summary = _run_invocation(plan, run_dir, store, invocation, options, make_executor, sinks,
+                                  registry)
     except BaseException:
         with contextlib.suppress(Exception):  # the store may be what failed: keep the first error
             invocation.end(0, "failed")
@@ -128,9 +142,11 @@ def _run_locked(plan, run_dir, store, *args, **kwargs):
     return summary
 
 
-def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, rerun_failed,
-                    seed_batch, live, sinks=(), timeout=None, max_retries=MAX_RETRIES,
-                    registry=None, calibration=None, executor_options=None):
+def _run_invocation(plan: Plan, run_dir: Path, store: Store, invocation: Invocation,
+                    options: RunOptions, make_executor, sinks=(), registry: Registry | None = None
+                    ) -> RunSummary:
+    jobs = options.jobs or default_jobs()
+    timeout, calibration = options.timeout, options.calibration
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
     store.set_meta("report", plan.trials[0].report)
@@ -146,7 +162,7 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
         stale_eval = config.get("evaluation_id") != t.evaluation_id
         if row["status"] == "done" and not stale_eval:
             continue
-        if row["status"] == "failed" and not rerun_failed:
+        if row["status"] == "failed" and not options.rerun_failed:
             continue
         if stale_eval:
             store.clear_evaluations(t.id)
@@ -162,7 +178,8 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
     # from the checkpoint (their numbers are the same, batch mates do not change them) but not stored.
     groups, passengers = _checkpointed_groups(run_dir, plan, todo)
     grouped = {t.id for members in groups for t in members}
-    for key_trials in _by_batch([t for t in todo if t.id not in grouped], seed_batch, jobs, registry):
+    for key_trials in _by_batch([t for t in todo if t.id not in grouped], options.seed_batch, jobs,
+                                registry):
         groups += key_trials
     threads = 1
     jobs_list = []
@@ -170,15 +187,15 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
         job = GroupJob(members, run_dir, threads=threads,
                        skip_training=all(t.id in skip_training for t in members),
                        done_points={t.id: store.evaluated_points(t.id) for t in members},
-                       timeout=timeout or members[0].timeout, max_retries=max_retries,
+                       timeout=timeout or members[0].timeout, max_retries=options.max_retries,
                        registry=registry)
         _write_trial_folders(run_dir, job)
         jobs_list.append(job)
     summary = RunSummary(executed=len(todo), done=0, failed=failed_before, skipped=skipped)
     if not jobs_list:
         return summary
-    executor = executor_component.make(jobs, **(executor_options or {}))
-    progress = Progress(total=len(plan.trials), done=skipped, live=live, jobs=jobs)
+    executor = make_executor(jobs, **options.executor_options)
+    progress = Progress(total=len(plan.trials), done=skipped, live=options.live, jobs=jobs)
     for job in jobs_list:
         first = job.trials[0]
         seeds = ",".join(str(t.seed) for t in job.trials)
@@ -189,7 +206,7 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
     by_id = {t.id: t for t in plan.trials}
     by_group = {job.id: job for job in jobs_list}
 
-    def on_event(event: tuple) -> None:
+    def on_event(event: Event) -> None:
         try:
             store_event(event)
         except Exception as exc:  # raised where the event was sent from: say it is the store
@@ -197,40 +214,38 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
                 raise StorageError.writing(run_dir, exc) from exc
             raise
 
-    def store_event(event: tuple) -> None:
-        kind = event[0]
-        if kind in ("curve", "digest", "truncate", "eval") and event[1] in passengers:
+    def store_event(event: Event) -> None:
+        if isinstance(event, STORED_EVENTS) and event.trial_id in passengers:
             return
-        if kind == "curve":
-            _, tid, iteration, counters, metrics = event
-            store.add_curve(tid, iteration, counters, metrics)
+        if isinstance(event, CurveEvent):
+            store.add_curve(event.trial_id, event.iteration, event.counters, event.metrics)
             for sink in sinks:
-                sink.curve(by_id[tid], iteration, counters, metrics)
-        elif kind == "digest":
-            store.add_digest(event[1], event[2], event[3])
-        elif kind == "truncate":
-            store.truncate_curve(event[1], event[2])
-        elif kind == "eval":
-            store.add_evaluation(event[1], event[2])
-            invocation.touch(event[1], "evaluated")
-        elif kind == "progress":
-            if event[2].get("phase") == "starting" and event[1] in by_group:
-                store.mark_started([t.id for t in by_group[event[1]].trials])
-            if event[2].get("phase") == "train" and event[1] in by_group:
+                sink.curve(by_id[event.trial_id], event.iteration, event.counters, event.metrics)
+        elif isinstance(event, DigestEvent):
+            store.add_digest(event.trial_id, event.iteration, event.digest)
+        elif isinstance(event, TruncateEvent):
+            store.truncate_curve(event.trial_id, event.iteration)
+        elif isinstance(event, EvalEvent):
+            store.add_evaluation(event.trial_id, event.row)
+            invocation.touch(event.trial_id, "evaluated")
+        elif isinstance(event, ProgressEvent):
+            if event.phase == "starting" and event.group_id in by_group:
+                store.mark_started([t.id for t in by_group[event.group_id].trials])
+            if event.phase == "train" and event.group_id in by_group:
                 # an iteration was trained in this invocation (a resumed group resends the curve
                 # rows of its checkpoint: those are not training)
-                for t in by_group[event[1]].trials:
+                for t in by_group[event.group_id].trials:
                     if t.id not in passengers:
                         invocation.touch(t.id, "trained")
-            progress.update(event[1], event[2])
-        elif kind == "log":
-            progress.note(event[1], event[2])
+            progress.update(event)
+        elif isinstance(event, LogEvent):
+            progress.note(event.group_id, event.line)
 
     with progress:
         for job in jobs_list:
             store.mark_running([t.id for t in job.trials if t.id not in passengers])
         try:
-            for job, result in executor.run(jobs_list, on_event):
+            for job, result in _groups(executor, jobs_list, on_event):
                 if result.fatal:  # the run folder cannot be written: no group can go on
                     raise StorageError(result.error)
                 if result.ok and result.rows:
@@ -251,6 +266,16 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
             executor.stop()
             raise
     return summary
+
+
+def _groups(executor: Executor, jobs: list[GroupJob], on_event):
+    """``executor.run(jobs, run_group, on_event)``; an executor of the older two-argument contract
+    (``run(jobs, on_event)``, before ``api.Executor``) runs ``run_group`` itself."""
+    try:
+        legacy = len(inspect.signature(executor.run).parameters) == 2
+    except (TypeError, ValueError):  # no signature to read (a builtin): the current contract
+        legacy = False
+    return executor.run(jobs, on_event) if legacy else executor.run(jobs, run_group, on_event)
 
 
 @contextlib.contextmanager

@@ -1,20 +1,20 @@
-"""Executors run trial groups and hand their events and results back to the driver.
+"""The host's executors ``inline`` and ``local``: trial groups in this process, or in a pool of workers.
 
-An executor is ``make(jobs) -> object`` with ``run(jobs, on_event) -> Iterator[(GroupJob, GroupResult)]``
-and ``stop()``. The driver consumes the iterator, writes every event to the store as it arrives, and
-calls ``stop()`` on Ctrl-C. Every event of a group is handed to ``on_event`` before its result is
-yielded (the result says how many there were: ``GroupResult.events``).
+Each meets ``qarl_bench.api.Executor``: ``run(jobs, work, on_event)`` yields ``(job, result)`` as each
+group ends and ``stop()`` ends what still runs. The driver consumes the iterator, writes every event
+to the store as it arrives, and calls ``stop()`` on Ctrl-C. Every event of a group is handed to
+``on_event`` before its result is yielded (the result says how many there were: ``GroupResult.events``).
 
 The local executor keeps ``jobs`` worker processes, each joined to the driver by one pipe: the driver
-sends a group down it, the worker sends the group's events and then its result back up the same pipe,
-so a result can never overtake an event. A group that raises is caught inside its worker and reported
-failed. A worker that dies (killed, out of memory, a crash in native code) is replaced and its group
-retried from its last checkpoint, up to ``GroupJob.max_retries`` times; then only that group fails,
-with the reason. A group running longer than ``GroupJob.timeout`` seconds (counted from its first
-event, so a worker's start-up is not charged to it) is stopped and fails; so is one whose worker has
-not started it (no first event) within the same timeout of being sent it (a hang while the worker
-imports the plugins). A worker exits by itself within a second when the driver dies: its watch
-starts before the package's imports (``worker_entry``).
+sends ``work`` down it once, then a group at a time; the worker sends the group's events and then its
+result back up the same pipe, so a result can never overtake an event. A group that raises is caught
+inside its worker and reported failed. A worker that dies (killed, out of memory, a crash in native
+code) is replaced and its group retried from its last checkpoint, up to ``GroupJob.max_retries`` times;
+then only that group fails, with the reason. A group running longer than ``GroupJob.timeout`` seconds
+(counted from its first event, so a worker's start-up is not charged to it) is stopped and fails; so is
+one whose worker has not started it (no first event) within the same timeout of being sent it (a hang
+while the worker imports the plugins). A worker exits by itself within a second when the driver dies:
+its watch starts before the package's imports (``worker_entry``).
 """
 
 from __future__ import annotations
@@ -26,15 +26,20 @@ import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
+from typing import TYPE_CHECKING
 
+from qarl_bench.api import GroupResult, LogEvent, OnEvent, Work
 from qarl_bench.run import worker_entry
-from qarl_bench.run.worker import GroupJob, GroupResult, run_group
 from qarl_bench.run.worker_entry import PARENT_POLL_S  # noqa: F401 (re-exported)
 
+if TYPE_CHECKING:
+    from qarl_bench.api import GroupJob
+
 LATE_EVENTS_S = 60.0  # how long a result waits for the events it announced
+_failed = GroupResult.failure
 _watch_parent = worker_entry.watch_parent
 
 
@@ -89,12 +94,12 @@ class InlineExecutor:
     def __init__(self, jobs: int = 1):
         self.jobs = 1
 
-    def run(self, jobs: list[GroupJob], on_event: Callable[[tuple], None]
+    def run(self, jobs: Sequence[GroupJob], work: Work, on_event: OnEvent
             ) -> Iterator[tuple[GroupJob, GroupResult]]:
         for job in jobs:
             try:
                 with _alarm(job.timeout), _no_exit_inline():
-                    result = run_group(job, on_event)
+                    result = work(job, on_event)
             except PluginExit as exc:
                 result = _failed(job, f"the group called os._exit({exc.code}) (under --executor inline "
                                       "the run's own process; stored failed, not retried)")
@@ -174,6 +179,7 @@ class LocalExecutor:
         self.context = mp.get_context(self.start_method)
         self.workers: list[_Worker] = []
         self.leaving: list[_Worker] = []
+        self.work: Work | None = None
 
     def _spawn(self) -> _Worker:
         ours, theirs = self.context.Pipe(duplex=True)
@@ -181,6 +187,8 @@ class LocalExecutor:
                                        name="qarl-bench-worker", daemon=True)
         process.start()
         theirs.close()  # so that the worker's death reads as end-of-file here
+        with contextlib.suppress(OSError):  # one that dies at once reads as dead when it gets a group
+            ours.send(self.work)  # received after its parent watch starts (``worker_entry.serve``)
         worker = _Worker(process, ours)
         self.workers.append(worker)
         return worker
@@ -197,8 +205,9 @@ class LocalExecutor:
             self.leaving.append(worker)
         worker.conn.close()
 
-    def run(self, jobs: list[GroupJob], on_event: Callable[[tuple], None]
+    def run(self, jobs: Sequence[GroupJob], work: Work, on_event: OnEvent
             ) -> Iterator[tuple[GroupJob, GroupResult]]:
+        self.work = work
         queue: deque[tuple[GroupJob, int]] = deque((job, 0) for job in jobs)
         try:
             for _ in range(min(self.jobs, len(jobs))):
@@ -232,7 +241,7 @@ class LocalExecutor:
                 for w in busy if w.job.timeout]
         return max(0.0, min([1.0, *left]))
 
-    def _collect(self, worker: _Worker, on_event: Callable[[tuple], None],
+    def _collect(self, worker: _Worker, on_event: OnEvent,
                  queue: deque[tuple[GroupJob, int]]) -> Iterator[tuple[GroupJob, GroupResult]]:
         job = worker.job
         assert job is not None
@@ -270,7 +279,7 @@ class LocalExecutor:
                                     f"of {job.timeout:g} s (stuck while starting, e.g. loading the "
                                     "plugins) and was stopped")
 
-    def _died(self, worker: _Worker, on_event: Callable[[tuple], None],
+    def _died(self, worker: _Worker, on_event: OnEvent,
               queue: deque[tuple[GroupJob, int]]) -> Iterator[tuple[GroupJob, GroupResult]]:
         worker.process.join(timeout=10)
         how = describe_exit(worker.process.exitcode)
@@ -283,8 +292,8 @@ class LocalExecutor:
         deaths = worker.deaths + 1
         if deaths <= job.max_retries:
             queue.appendleft((job, deaths))
-            on_event(("log", job.id, f"the worker process {how}; retrying from the last "
-                                     f"checkpoint ({deaths} of {job.max_retries})"))
+            on_event(LogEvent(job.id, f"the worker process {how}; retrying from the last "
+                                      f"checkpoint ({deaths} of {job.max_retries})"))
         else:
             yield job, _failed(job, f"the worker process {how} ({deaths} time(s), "
                                     f"{job.max_retries} retries allowed)")
@@ -302,7 +311,3 @@ class LocalExecutor:
                 worker.process.join(timeout=5)
             worker.conn.close()
         self.workers, self.leaving = [], []
-
-
-def _failed(job: GroupJob, reason: str) -> GroupResult:
-    return GroupResult(False, reason, [{} for _ in job.trials])

@@ -11,13 +11,16 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich import box
 from rich.console import Console, Group
 from rich.live import Live
 from rich.table import Table
 from rich.text import Text
+
+if TYPE_CHECKING:
+    from qarl_bench.api import ProgressEvent
 
 
 @dataclass
@@ -82,20 +85,25 @@ class Progress:
                   cost: tuple[float, float] | None = None) -> None:
         self.groups[gid] = GroupView(label, iterations, cost=cost)
 
-    def update(self, gid: str, info: dict[str, Any]) -> None:
+    def update(self, event: ProgressEvent) -> None:
+        gid = event.group_id
         view = self.groups.get(gid)
         if view is None:
             return
         if view.phase == "queued":
             view.started = time.monotonic()
-        changed = info.get("phase", view.phase) != view.phase
-        view.phase = info.get("phase", view.phase)
-        if "iteration" in info and view.base is None:
-            view.base = info["iteration"] - 1
-        view.iteration = info.get("iteration", view.iteration)
-        view.point, view.points = info.get("point", view.point), info.get("points", view.points)
-        if info.get("env_steps_per_s") is not None:
-            view.rate = info["env_steps_per_s"]
+        changed = event.phase != view.phase
+        view.phase = event.phase
+        if event.iteration is not None:
+            if view.base is None:
+                view.base = event.iteration - 1
+            view.iteration = event.iteration
+        if event.point is not None:
+            view.point = event.point
+        if event.points is not None:
+            view.points = event.points
+        if event.env_steps_per_s is not None:
+            view.rate = event.env_steps_per_s
         self._refresh(gid, force=changed or bool(view.points and view.point == view.points))
 
     def note(self, gid: str, text: str) -> None:

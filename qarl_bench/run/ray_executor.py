@@ -34,12 +34,15 @@ import sys
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from qarl_bench.api import STORED_EVENTS, GroupResult, LogEvent, OnEvent, ProgressEvent, Work
 from qarl_bench.errors import UserError
-from qarl_bench.run.worker import GroupJob, GroupResult, run_group
+
+if TYPE_CHECKING:
+    from qarl_bench.api import Event, GroupJob
 
 TOKEN = ".ray-driver"  # in the run folder: which driver owns it now
 DEFAULT_MAX_RETRIES = 2
@@ -126,8 +129,7 @@ def group_resources(job: GroupJob, options: RayOptions) -> dict[str, Any]:
     }
 
 
-def _failed(job: GroupJob, reason: str) -> GroupResult:
-    return GroupResult(False, reason, [{} for _ in job.trials])
+_failed = GroupResult.failure
 
 
 def _run_folder_problem(run_dir: Path, token: str) -> str | None:
@@ -146,7 +148,16 @@ class StaleTask(RuntimeError):
     pass
 
 
-def _group_task(job: GroupJob, events, token: str) -> GroupResult:
+@dataclasses.dataclass(frozen=True)
+class _Started:
+    """An attempt began on a Ray worker (the executor's own event: the driver sees a ProgressEvent)."""
+
+    group_id: str
+    host: str
+    pid: int
+
+
+def _group_task(job: GroupJob, work: Work, events, token: str) -> GroupResult:
     """A group on a Ray worker: check the run folder, say where it runs, train, evaluate."""
     problem = _run_folder_problem(job.run_dir, token)
     if problem is not None:
@@ -155,11 +166,11 @@ def _group_task(job: GroupJob, events, token: str) -> GroupResult:
     job.folder.mkdir(parents=True, exist_ok=True)
     with open(job.folder / "log.txt", "a") as log:
         log.write(f"ray worker on {host}, pid {pid}\n")
-    sent: list[tuple] = []  # what this attempt emitted, for the result if the queue dies
+    sent: list[Event] = []  # what this attempt emitted, for the result if the queue dies
     queue_alive = [True]
 
-    def put(event: tuple) -> None:
-        if event[0] in STORED_EVENTS:
+    def put(event: Event | _Started) -> None:
+        if isinstance(event, REPLAYED):
             sent.append(event)
         if queue_alive[0]:
             try:
@@ -167,24 +178,24 @@ def _group_task(job: GroupJob, events, token: str) -> GroupResult:
             except Exception:  # noqa: BLE001 - the queue's actor died (killed, its node's OOM killer)
                 queue_alive[0] = False
 
-    put(("ray-start", job.id, {"host": host, "pid": pid}))
+    put(_Started(job.id, host, pid))
 
-    def emit(event: tuple) -> None:
-        if event[0] == "progress" and event[2].get("phase") == "train":
+    def emit(event: Event) -> None:
+        if isinstance(event, ProgressEvent) and event.phase == "train":
             stale = _run_folder_problem(job.run_dir, token)  # once per iteration, after its checkpoint
             if stale is not None:
                 raise StaleTask(stale)
         put(event)
 
-    result = run_group(job, emit)
+    result = work(job, emit)
     if not queue_alive[0]:
         result.replay = sent
     return result
 
 
-# The events that write the store, in the order they were emitted (replayed whole: every one of them
-# is idempotent as a sequence, so those the driver had already received do no harm).
-STORED_EVENTS = ("truncate", "curve", "digest", "eval", "log")
+# The events that write the store, and the log lines, in the order they were emitted (replayed whole:
+# every one of them is idempotent as a sequence, so those the driver had already received do no harm).
+REPLAYED = (*STORED_EVENTS, LogEvent)
 
 
 class RayExecutor:
@@ -207,7 +218,7 @@ class RayExecutor:
             raise UserError(f"cannot join the Ray cluster at {address}: {exc}") from None
         self.started = True
 
-    def run(self, jobs: list[GroupJob], on_event: Callable[[tuple], None]
+    def run(self, jobs: Sequence[GroupJob], work: Work, on_event: OnEvent
             ) -> Iterator[tuple[GroupJob, GroupResult]]:
         ray, Queue, Empty = _ray()
         jobs = [dataclasses.replace(job, run_dir=Path(job.run_dir).resolve()) for job in jobs]
@@ -222,21 +233,22 @@ class RayExecutor:
         here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=True)
         events = Queue(actor_options={"num_cpus": 0, "scheduling_strategy": here})
         task = ray.remote(_group_task)
-        pending = {task.options(name=f"qarl-bench-group-{job.id}", **res).remote(job, events, token): job
+        pending = {task.options(name=f"qarl-bench-group-{job.id}", **res).remote(job, work, events,
+                                                                                 token): job
                    for job, res in zip(jobs, resources, strict=True)}
         self.refs = list(pending)
         starts: dict[str, list[str]] = {}
         started_at: dict[str, float] = {}  # the current attempt's start (its timeout counts from it)
 
-        def forward(event: tuple) -> None:
-            if event[0] != "ray-start":
+        def forward(event: Event | _Started) -> None:
+            if not isinstance(event, _Started):
                 on_event(event)
                 return
-            where = starts.setdefault(event[1], [])
-            where.append(f"{event[2]['host']} pid {event[2]['pid']}")
-            started_at[event[1]] = time.monotonic()
-            phase = "starting" if len(where) == 1 else f"retry {len(where) - 1} on {event[2]['host']}"
-            on_event(("progress", event[1], {"phase": phase}))
+            where = starts.setdefault(event.group_id, [])
+            where.append(f"{event.host} pid {event.pid}")
+            started_at[event.group_id] = time.monotonic()
+            phase = "starting" if len(where) == 1 else f"retry {len(where) - 1} on {event.host}"
+            on_event(ProgressEvent(event.group_id, phase))
 
         queue_alive = [True]
 

@@ -16,6 +16,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qarl_bench.api import CurveEvent, DigestEvent, Event
 from qarl_bench.errors import UserError
 from qarl_bench.registry import Registry
 from qarl_bench.run.worker import GroupJob, run_group
@@ -70,15 +71,14 @@ def verify(run_dir: Path, trial_id: str, iterations: int | None = None,
     computed: dict[int, str] = {}
     retrained: dict[tuple[int, str], tuple[str, object]] = {}  # (iteration, column) -> (what, value)
 
-    def collect(event: tuple) -> None:
-        if event[0] == "digest" and event[1] == trial_id:
-            computed[event[2]] = event[3]
-        elif event[0] == "curve" and event[1] == trial_id:
-            _, _, iteration, counters, metrics = event
-            for name, value in metrics.items():
-                retrained[(iteration, name)] = (name, float(value))
+    def collect(event: Event) -> None:
+        if isinstance(event, DigestEvent) and event.trial_id == trial_id:
+            computed[event.iteration] = event.digest
+        elif isinstance(event, CurveEvent) and event.trial_id == trial_id:
+            for name, value in event.metrics.items():
+                retrained[(event.iteration, name)] = (name, float(value))
             for name in ("env_steps", "updates"):
-                retrained[(iteration, f"<{name}>")] = (name, counters.get(name))
+                retrained[(event.iteration, f"<{name}>")] = (name, event.counters.get(name))
 
     with tempfile.TemporaryDirectory(prefix="qarl-bench-verify-") as scratch:
         job = GroupJob(trials, Path(scratch), stop_after=n, registry=registry)

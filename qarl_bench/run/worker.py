@@ -1,9 +1,8 @@
 """The worker side: train one trial group (K seeds of one configuration), evaluate it, report back.
 
-A worker never writes the store. It sends events to the driver through ``emit``:
-``("curve", trial_id, iteration, counters, metrics)``, ``("truncate", trial_id, iteration)``,
-``("digest", trial_id, iteration, hex)``, ``("eval", trial_id, row)``, ``("progress", group_id, info)``
-and ``("log", group_id, line)``.
+A worker never writes the store. It sends events to the driver through ``emit`` (the event
+dataclasses of ``qarl_bench.api``: ``CurveEvent``, ``TruncateEvent``, ``DigestEvent``, ``EvalEvent``,
+``ProgressEvent``). ``run_group`` is the ``work`` the driver hands its executor (``api.Executor``).
 Checkpoints are written atomically (temporary file, then rename) at iteration boundaries, so an
 interrupted group resumes from its last one and ends exactly as an uninterrupted one would.
 """
@@ -17,7 +16,6 @@ import math
 import os
 import time
 import traceback
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -25,13 +23,24 @@ from typing import Any
 
 import numpy as np
 
-from qarl_bench.api import AgentContext, Budget, CurriculumContext
+from qarl_bench.api import (
+    AgentContext,
+    Budget,
+    CurriculumContext,
+    CurveEvent,
+    DigestEvent,
+    EvalEvent,
+    GroupResult,
+    OnEvent,
+    ProgressEvent,
+    TruncateEvent,
+)
 from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.run.rollout import run_episodes
 from qarl_bench.suite.plan import Trial, digest
 
-Emit = Callable[[tuple], None]
+Emit = OnEvent
 
 
 @dataclass
@@ -62,20 +71,6 @@ class GroupJob:
 
 def group_id(trials: list[Trial]) -> str:
     return digest(sorted(t.id for t in trials))
-
-
-@dataclass
-class GroupResult:
-    ok: bool
-    error: str | None
-    counters: list[dict[str, Any]]
-    events: int = 0  # events this attempt emitted before its result (an executor delivers them all)
-    fatal: bool = False  # the run folder cannot be written: the driver stops the run (error says why)
-    # per trial, the rows it must have in the store: {"iterations": n, "evaluations": [[kind, point]]}
-    rows: list[dict[str, Any]] = field(default_factory=list)
-    # every event of the attempt, carried by the result when its transport broke (the ray executor's
-    # events queue died): the driver stores them from here instead
-    replay: list[tuple] = field(default_factory=list)
 
 
 def _evaluation_module():
@@ -170,6 +165,19 @@ def _load(path: Path) -> dict[str, Any] | None:
         ) from None
 
 
+def _as_row(event: CurveEvent | DigestEvent) -> tuple:
+    """A curve or digest event as a checkpoint keeps it: a plain tuple, which ``torch.load`` with
+    ``weights_only`` reads (a dataclass it refuses), as checkpoints have always held them."""
+    if isinstance(event, CurveEvent):
+        return ("curve", event.trial_id, event.iteration, event.counters, event.metrics)
+    return ("digest", event.trial_id, event.iteration, event.digest)
+
+
+def _from_row(row) -> CurveEvent | DigestEvent:
+    kind, *fields = row
+    return CurveEvent(*fields) if kind == "curve" else DigestEvent(*fields)
+
+
 def _curve_seeds(evaluation, cfg, iteration: int, k: int, n: int) -> np.ndarray:
     if evaluation is not None and hasattr(evaluation, "episode_seeds"):
         seeds = evaluation.episode_seeds(cfg, "curve", iteration, n)
@@ -251,12 +259,12 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
     handler: logging.Handler | None = None
     sent = 0
 
-    def counted(event: tuple) -> None:
+    def counted(event) -> None:
         nonlocal sent
         emit(event)
         sent += 1
 
-    counted(("progress", job.id, {"phase": "starting"}))
+    counted(ProgressEvent(job.id, "starting"))
     try:
         job.folder.mkdir(parents=True, exist_ok=True)
         handler = _LogFile(job.folder / "log.txt")
@@ -299,7 +307,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     iterations = first.budget["iterations"]
     every = first.budget["checkpoint_every"]
     start, wall_offset, cpu_offset = 0, 0.0, 0.0
-    sent: list[tuple] = []  # every curve and digest event so far: checkpoints keep them, a resume resends
+    sent: list = []  # every curve and digest event so far: checkpoints keep them, a resume resends
     state = _load(checkpoint)
     if state is not None:
         _check_owner(checkpoint, state, job)
@@ -313,10 +321,10 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         cpu_offset = state.get("cpu_s", 0.0)  # checkpoints before CPU time was kept: from here on
         log.info("resumed from checkpoint after iteration %d", state["iteration"])
         for t in trials:
-            emit(("truncate", t.id, state["iteration"]))
+            emit(TruncateEvent(t.id, state["iteration"]))
         # The driver may have died before it stored what was sent before the checkpoint: send it again
         # (checkpoints of older versions lack it, and their rows are as the driver stored them).
-        sent = [tuple(event) for event in state.get("rows", [])]
+        sent = [_from_row(row) for row in state.get("rows", [])]
         for event in sent:
             emit(event)
     elif job.skip_training:
@@ -345,26 +353,27 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
                 metrics["return/adversary"] = float(against[i])
             _check_losses(metrics, t, it)
             plain = _plain(counters[i])
-            for event in (("curve", t.id, it, {**plain, "wall_s": wall}, metrics),
-                          ("digest", t.id, it, iteration_digest(metrics, plain, parameters))):
+            for event in (CurveEvent(t.id, it, {**plain, "wall_s": wall}, metrics),
+                          DigestEvent(t.id, it, iteration_digest(metrics, plain, parameters))):
                 sent.append(event)
                 emit(event)
         if state is not None and job.stop_after is None:
-            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall, "rows": sent, "group": job.id,
+            _save(checkpoint, {"agent": state, "iteration": it, "wall_s": wall,
+                               "rows": [_as_row(event) for event in sent], "group": job.id,
                                "cpu_s": cpu_offset + time.process_time() - cpu0})
         now = time.perf_counter()
         steps = sum(c["env_steps"] for c in counters)
         rate = (steps - last_steps) / (now - last_time) if last_steps is not None else None
         last_steps, last_time = steps, now
-        emit(("progress", job.id, {"iteration": it + 1, "iterations": iterations,
-                                    "env_steps_per_s": rate, "phase": "train"}))
+        emit(ProgressEvent(job.id, "train", iteration=it + 1, iterations=iterations,
+                           env_steps_per_s=rate))
         log.info("iteration %d/%d: %s", it + 1, iterations,
                  ", ".join(f"{k_}={v:.4g}" for k_, v in sorted(records[0].items())))
     for env in curve_envs:
         env.close()
     evaluated: list[set[tuple[str, int]]] = [set() for _ in trials]
     if evaluation is not None and cfg is not None and job.stop_after is None:
-        emit(("progress", job.id, {"phase": "evaluate"}))
+        emit(ProgressEvent(job.id, "evaluate"))
         skip = frozenset.intersection(*[frozenset(job.done_points.get(t.id, set())) for t in trials])
         trainer = _best_response_trainer(trials, cfg)
         planned = [0]
@@ -373,11 +382,10 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
                                    on_points=lambda n: planned.__setitem__(0, n),
                                    threat_envs=threat_factories(trials, cfg, job.registry, log))
         for done, (index, row) in enumerate(rows, start=1):
-            emit(("eval", trials[index].id, row))
+            emit(EvalEvent(trials[index].id, row))
             evaluated[index].add((row.kind, row.point))
             if done % k == 0:  # every seed has played the point
-                emit(("progress", job.id, {"phase": "evaluate", "point": done // k,
-                                            "points": planned[0]}))
+                emit(ProgressEvent(job.id, "evaluate", point=done // k, points=planned[0]))
         evaluated = [points | skip for points in evaluated]
     rows = [{"iterations": iterations, "evaluations": sorted(points)} for points in evaluated]
     # The group's whole cost, evaluation and best-response training included (the curves keep the

@@ -32,7 +32,8 @@ def main(conn, driver: int) -> None:
 
 
 def serve(conn, driver: int, watched: bool = False) -> None:
-    """A worker process: groups in, events and results out, until the driver says stop or dies.
+    """A worker process: the driver's ``work`` first, then groups in, events and results out, until
+    the driver says stop or dies.
 
     The driver's pid comes as an argument, not from ``getppid()`` here: a driver killed while this
     process was still starting would otherwise be mistaken for init, and the watch would never fire.
@@ -45,10 +46,13 @@ def serve(conn, driver: int, watched: bool = False) -> None:
     if not watched:
         watch_parent(driver)
     from qarl_bench.registry import default_registry
-    from qarl_bench.run.worker import run_group
 
     with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
         default_registry()
+    try:
+        work = conn.recv()  # ``run_group`` as the driver's executor was given it (a module function)
+    except (EOFError, OSError):
+        os._exit(1)
     while True:
         try:
             job = conn.recv()
@@ -56,7 +60,7 @@ def serve(conn, driver: int, watched: bool = False) -> None:
             os._exit(1)
         if job is None:
             return
-        result = run_group(job, lambda event: conn.send(("event", event)))
+        result = work(job, lambda event: conn.send(("event", event)))
         try:
             conn.send(("result", result))
         except (BrokenPipeError, OSError):

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from qarl_bench.api import ProgressEvent
 from qarl_bench.run import cost, progress
 from qarl_bench.suite.resolve import resolve_file
 
@@ -260,9 +261,9 @@ def test_eta_starts_from_the_estimate_and_learns_the_speed(monkeypatch):
     p.add_group("a", "a", iterations=2, cost=(100.0, 20.0))
     p.add_group("b", "b", iterations=2, cost=(50.0, 0.0))
     assert p.estimated_eta() == pytest.approx(170.0)  # nothing seen yet: the estimate, one worker
-    p.update("a", {"phase": "starting"})
+    p.update(ProgressEvent("a", "starting"))
     now[0] += 30.0
-    p.update("a", {"phase": "train", "iteration": 1, "iterations": 2})
+    p.update(ProgressEvent("a", "train", iteration=1, iterations=2))
     # 50 estimated seconds done in 30 busy ones: speed (50 + 60) / (30 + 60); left 50 + 20 and 50
     assert p.estimated_eta() == pytest.approx(120.0 / (110.0 / 90.0))
     assert p.eta() == cost.duration(120.0 / (110.0 / 90.0))
@@ -273,9 +274,9 @@ def test_a_resumed_group_counts_only_the_work_done_in_this_run(monkeypatch):
     monkeypatch.setattr(progress.time, "monotonic", lambda: now[0])
     p = progress.Progress(total=1, live=False, stream=io.StringIO(), jobs=1)
     p.add_group("a", "a", iterations=4, cost=(400.0, 0.0))
-    p.update("a", {"phase": "starting"})
+    p.update(ProgressEvent("a", "starting"))
     now[0] = 60.0
-    p.update("a", {"phase": "train", "iteration": 4, "iterations": 4})  # resumed after iteration 3
+    p.update(ProgressEvent("a", "train", iteration=4, iterations=4))  # resumed after iteration 3
     assert p.groups["a"].estimated_done() == pytest.approx(100.0)
 
 

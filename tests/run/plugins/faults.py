@@ -19,7 +19,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from qarl_bench.api import AlgorithmComponent, Capabilities
+from qarl_bench.api import AlgorithmComponent, Capabilities, CurveEvent, EvalEvent
 from qarl_bench.builtins.random_agent import RandomAgent, RandomParams
 from qarl_bench.hookspecs import hookimpl
 
@@ -79,8 +79,8 @@ class Late(RandomAgent):
                 original(conn, message)
 
         def send(conn, message):
-            event = message[1] if isinstance(message, tuple) and message[0] == "event" else ()
-            if event and (event[0] == "eval" or (event[0] == "curve" and event[2] == last)):
+            event = message[1] if isinstance(message, tuple) and message[0] == "event" else None
+            if isinstance(event, EvalEvent) or (isinstance(event, CurveEvent) and event.iteration == last):
                 threading.Timer(self.DELAY_S, locked, (conn, message)).start()
             else:
                 locked(conn, message)
