@@ -42,9 +42,7 @@ def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
     registry = Registry()
     for hook in HOOK_ORDER:
         for impl in getattr(pm.hook, hook).get_hookimpls():
-            registry._source = getattr(impl.plugin, "__name__", impl.plugin_name)
-            impl.function(registry=registry)
-    registry._source = "<host>"
+            impl.function(registry=registry.registrar(getattr(impl.plugin, "__name__", impl.plugin_name)))
     return registry
 
 
@@ -154,8 +152,7 @@ def _suite_problems(component: EnvironmentComponent, view: Registry, entry: str)
 
     registry = registry_of(builtins=True)
     if registry.find("environment", component.name) is None:
-        registry._source = "<check_environment>"
-        registry.add_environment(component)
+        registry.add("environment", component, "<check_environment>")
     for name, entry_ in view._entries["environment"].items():  # a backend from another plugin
         registry._entries["environment"].setdefault(name, entry_)
     text = f"name: check\nseeds: 1\nenvironments:\n{entry}algorithms: [random]\n"
@@ -203,8 +200,7 @@ def check_environment(component: EnvironmentComponent, registry: Registry | None
         "build=None needs defaults['component'] naming the backend that builds it"
     view = _environments(registry)
     view._entries["environment"].pop(component.name, None)
-    view._source = "<check_environment>"
-    view.add_environment(component)
+    view.add("environment", component, "<check_environment>")
     decl, target = _resolve(component.name, view, overrides)
     assert callable(target.builder.build), f"{target.component!r} has no build"
     problems = target.validate(decl) if target.validate else []

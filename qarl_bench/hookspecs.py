@@ -1,4 +1,5 @@
-"""The hooks a plugin may implement. Each receives the host's narrow registry and adds components.
+"""The hooks a plugin may implement. Each receives a registrar (``registry``: only the ``add_*``
+methods of the host's registry) and adds components.
 
 A plugin is any module (or object) with functions marked ``@qarl_bench.hookimpl`` whose names are
 below; the host calls every implementation once, at start-up, in no guaranteed order. Names are unique

@@ -7,6 +7,9 @@ party uses), entry points of group ``qarl_bench``, and the ``*.py`` files of loc
 A third-party plugin that fails (its import raises, it implements an unknown hook, a hook raises,
 or it registers a name another source has) is skipped: its components are missing, and the registry
 keeps why (``Registry.broken``), which ``plugins`` shows and every other command warns about.
+
+A hook is called with a ``Registrar``, the ``add_*`` methods alone, never with the ``Registry`` itself:
+the table is read by the host once every hook has run.
 """
 
 from __future__ import annotations
@@ -106,51 +109,35 @@ def _broken(source: str, exc: BaseException, names: tuple[str, ...] = ()) -> Bro
 
 
 class Registry:
-    """The narrow object plugins see: ``add_*`` methods, nothing of the host's internals."""
+    """The host's table of components by kind and name. Hooks never see it: each receives a
+    ``Registrar`` (``registrar(source)``) that can only add to it."""
 
     def __init__(self) -> None:
         self._entries: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
-        self._source = "<unknown>"
         self.broken: list[BrokenPlugin] = []
 
-    def _add(self, kind: str, component: Any) -> None:
-        name = component.name
-        known = self._entries[kind].get(name)
-        if known is not None:
-            raise UserError(
-                f"{kind} {name!r} is registered twice: by {known.source} and by {self._source}"
-            )
-        self._entries[kind][name] = Entry(kind, name, self._source, component)
+    def registrar(self, source: str) -> Registrar:
+        """What a hook of ``source`` is called with: the ``add_*`` methods, adding as ``source``."""
+        return Registrar(self, source)
 
-    def add_algorithm(self, component: AlgorithmComponent) -> None:
-        self._add("algorithm", component)
-
-    def add_environment(self, component: EnvironmentComponent) -> None:
-        if component.build is None:
+    def add(self, kind: str, component: Any, source: str = "<host>") -> None:
+        """Add ``component`` as ``source``'s; a name the kind already has is a ``UserError`` naming both
+        sources, an environment with neither a build nor a backend one too."""
+        if kind == "environment" and component.build is None:
             backend = dict(component.defaults).get("component")
             if not backend or backend == component.name:
                 raise UserError(
                     f"environment {component.name!r} has no build: give it one, or name the backend "
                     "that builds it in its defaults (e.g. defaults={'component': 'dm_control', ...})")
-        self._add("environment", component)
+        name = component.name
+        known = self._entries[kind].get(name)
+        if known is not None:
+            raise UserError(f"{kind} {name!r} is registered twice: by {known.source} and by {source}")
+        self._entries[kind][name] = Entry(kind, name, source, component)
+        if kind == "adversary":
+            from qarl_bench.envs.threats import remember_kind
 
-    def add_adversary_kind(self, component: AdversaryKindComponent) -> None:
-        from qarl_bench.envs.threats import remember_kind
-
-        self._add("adversary", component)
-        remember_kind(component)
-
-    def add_curriculum(self, component: CurriculumComponent) -> None:
-        self._add("curriculum", component)
-
-    def add_metric(self, component: MetricComponent) -> None:
-        self._add("metric", component)
-
-    def add_reporter(self, component: ReporterComponent) -> None:
-        self._add("reporter", component)
-
-    def add_executor(self, component: ExecutorComponent) -> None:
-        self._add("executor", component)
+            remember_kind(component)
 
     # --- host side ---------------------------------------------------------------------------------
     def get(self, kind: str, name: str) -> Any:
@@ -181,6 +168,55 @@ class Registry:
         had = [b for b in self.broken if f"{kind} {name}" in b.names]
         shown = had or self.broken
         return "; " + "; ".join(str(b) for b in shown)
+
+
+ADD_METHODS = ("add_algorithm", "add_environment", "add_adversary_kind", "add_curriculum", "add_metric",
+               "add_reporter", "add_executor")
+
+
+class Registrar:
+    """The narrow object a ``register_*(registry)`` hook receives: the ``add_*`` methods and nothing
+    else (as llm's ``register``). Reading or removing components is the host's: any other attribute
+    raises an ``AttributeError`` that says so."""
+
+    __slots__ = ("_Registrar__registry", "_Registrar__source")
+
+    def __init__(self, registry: Registry, source: str) -> None:
+        object.__setattr__(self, "_Registrar__registry", registry)
+        object.__setattr__(self, "_Registrar__source", source)
+
+    def add_algorithm(self, component: AlgorithmComponent) -> None:
+        self.__registry.add("algorithm", component, self.__source)
+
+    def add_environment(self, component: EnvironmentComponent) -> None:
+        self.__registry.add("environment", component, self.__source)
+
+    def add_adversary_kind(self, component: AdversaryKindComponent) -> None:
+        self.__registry.add("adversary", component, self.__source)
+
+    def add_curriculum(self, component: CurriculumComponent) -> None:
+        self.__registry.add("curriculum", component, self.__source)
+
+    def add_metric(self, component: MetricComponent) -> None:
+        self.__registry.add("metric", component, self.__source)
+
+    def add_reporter(self, component: ReporterComponent) -> None:
+        self.__registry.add("reporter", component, self.__source)
+
+    def add_executor(self, component: ExecutorComponent) -> None:
+        self.__registry.add("executor", component, self.__source)
+
+    def __getattr__(self, name: str) -> Any:
+        raise AttributeError(
+            f"the registry a hook receives only adds components ({', '.join(ADD_METHODS)}); "
+            f"{name!r} is not one of them{did_you_mean(name, list(ADD_METHODS))}: reading or removing "
+            "components is the host's")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"the registry a hook receives only adds components; {name!r} cannot be set")
+
+    def __repr__(self) -> str:
+        return f"<qarl-bench registrar for {self.__source}>"
 
 
 @dataclass(frozen=True)
@@ -325,15 +361,15 @@ HOOK_ORDER = (
 
 
 def _call(hook_name: str, source: str, function: Any, registry: Registry) -> None:
-    """One hook implementation's call. With ``QARL_BENCH_TRACE`` set, a line to stderr before it and
-    one after it with what it added (the host calls each implementation itself, to know its source,
-    so pluggy's own tracing never sees these calls)."""
+    """One hook implementation's call, with ``source``'s registrar. With ``QARL_BENCH_TRACE`` set, a
+    line to stderr before it and one after it with what it added (the host calls each implementation
+    itself, to know its source, so pluggy's own tracing never sees these calls)."""
     if not os.environ.get("QARL_BENCH_TRACE"):
-        function(registry=registry)
+        function(registry=registry.registrar(source))
         return
     print(f"qarl-bench trace: {hook_name}(registry) -> {source}", file=sys.stderr)
     before = {(e.kind, e.name) for e in registry.entries()}
-    function(registry=registry)
+    function(registry=registry.registrar(source))
     added = [f"{e.kind} {e.name}" for e in registry.entries() if (e.kind, e.name) not in before]
     print(f"qarl-bench trace: {hook_name} <- {source}: {', '.join(added) or 'nothing'}", file=sys.stderr)
 
@@ -351,7 +387,6 @@ def build_registry() -> Registry:
             source = sources.get(id(impl.plugin), impl.plugin_name)
             if source in failed:
                 continue
-            registry._source = source
             try:
                 _call(hook_name, source, impl.function, registry)
             except Exception as exc:
@@ -359,7 +394,6 @@ def build_registry() -> Registry:
                     raise
                 failed.add(source)
                 registry.broken.append(_broken(source, exc, registry._drop_source(source)))
-    registry._source = "<host>"
     return registry
 
 

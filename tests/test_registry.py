@@ -193,3 +193,46 @@ def test_suite_reference_is_current(monkeypatch):
     committed = (ROOT / "docs" / "suite-reference.md").read_text()
     assert committed == render(build_registry()), (
         "run: python -m qarl_bench.suite.reference > docs/suite-reference.md")
+
+
+def test_a_hook_receives_an_add_only_registrar(tmp_path, monkeypatch):
+    """A hook adds; reading or removing is the host's: a hook that tries is skipped with why."""
+    local_plugins(tmp_path, monkeypatch, reader=textwrap.dedent('''
+        from qarl_bench.hookspecs import hookimpl
+
+        @hookimpl
+        def register_algorithms(registry):
+            registry.get("algorithm", "sac")
+    '''), typo=textwrap.dedent('''
+        from qarl_bench.hookspecs import hookimpl
+
+        @hookimpl
+        def register_metrics(registry):
+            registry.add_metrics(None)
+    '''), every=EVERY_HOOK)
+    registry = build_registry()
+    broken = {Path(b.source).name: b for b in registry.broken}
+    assert sorted(broken) == ["reader.py", "typo.py"]
+    assert broken["reader.py"].error == "AttributeError"
+    assert "only adds components" in broken["reader.py"].message
+    assert "'get' is not one of them" in broken["reader.py"].message
+    assert broken["reader.py"].location.endswith("reader.py:6")
+    assert "did you mean 'add_metric'" in broken["typo.py"].message
+    assert registry.find("algorithm", "t-algo") is not None  # the well-behaved plugin still loads
+
+
+def test_the_registrar_has_exactly_the_add_methods_the_hooks_document():
+    from qarl_bench.registry import ADD_METHODS, Registrar, Registry
+
+    public = sorted(n for n in vars(Registrar) if not n.startswith("_"))
+    assert public == sorted(ADD_METHODS)
+    documented = sorted({m for fn in HOOKS for m in ADD_METHODS if m in getattr(hookspecs, fn).__doc__})
+    assert documented == sorted(ADD_METHODS)
+    registrar = Registry().registrar("tests")
+    for name in ("get", "find", "names", "entries", "broken", "_entries"):
+        try:
+            getattr(registrar, name)
+        except AttributeError as exc:
+            assert "only adds components" in str(exc)
+        else:
+            raise AssertionError(f"the registrar gives away {name!r}")

@@ -24,7 +24,7 @@ RARL = ["gym-halfcheetah-torso", "gym-halfcheetah-feet", "gym-halfcheetah-torso-
 
 def test_plugin_registers_backends_and_every_preset():
     registry = Registry()
-    plugin.register_environments(registry)
+    plugin.register_environments(registry.registrar("tests"))
     names = registry.names("environment")
     assert set(PAPER_ROWS + RARL + ["dm_control", "gymnasium"]) <= set(names)
     for name in names:

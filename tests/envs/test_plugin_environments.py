@@ -125,7 +125,8 @@ def test_the_host_builds_with_the_plugins_own_build(tmp_path):
 
 def test_a_preset_without_build_needs_a_backend(tmp_path):
     with pytest.raises(UserError, match="has no build: give it one, or name the backend"):
-        Registry().add_environment(EnvironmentComponent("x", "no backend", {"task": "finger/spin"}))
+        Registry().registrar("tests").add_environment(
+            EnvironmentComponent("x", "no backend", {"task": "finger/spin"}))
     orphan = plugin(EnvironmentComponent("orphan", "a preset of nothing", {"component": "mujoco-x",
                                                                           "task": "t"}))
     suite = tmp_path / "s.yaml"

@@ -141,6 +141,6 @@ def registry():
     from qarl_bench.registry import Registry
 
     reg = Registry()
-    metrics.register_metrics(registry=reg)
-    reporters.register_reporters(registry=reg)
+    metrics.register_metrics(registry=reg.registrar("tests"))
+    reporters.register_reporters(registry=reg.registrar("tests"))
     return reg

@@ -141,7 +141,7 @@ def test_metrics_plugin_registers_the_builtins():
     from qarl_bench.builtins import metrics
 
     registry = Registry()
-    metrics.register_metrics(registry=registry)
+    metrics.register_metrics(registry=registry.registrar("tests"))
     assert registry.names("metric") == ["iqm", "mean", "median"]
     assert registry.get("metric", "iqm").fn(np.array([1.0, 2.0, 3.0, 40.0])) == pytest.approx(2.5)
 

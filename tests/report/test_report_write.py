@@ -294,9 +294,9 @@ def test_a_metric_over_returns_gets_every_nominal_episode(tmp_path, run_dir):
         return float(np.sort(returns, axis=None)[0])
 
     reg = Registry()
-    metrics.register_metrics(registry=reg)
-    reporters.register_reporters(registry=reg)
-    reg.add_metric(MetricComponent("worst-episode", "the worst episode", worst, over="returns"))
+    metrics.register_metrics(registry=reg.registrar("tests"))
+    reporters.register_reporters(registry=reg.registrar("tests"))
+    reg.add("metric", MetricComponent("worst-episode", "the worst episode", worst, over="returns"))
     write_report([run_dir], tmp_path / "out", ReportConfig(bootstrap=50, formats=("markdown",)),
                  registry=reg)
     md = (tmp_path / "out" / "index.md").read_text()

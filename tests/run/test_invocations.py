@@ -62,8 +62,8 @@ def test_the_report_setup_shows_them(tmp_path):
     from qarl_bench.report import ReportConfig, write_report
 
     registry = Registry()
-    metrics.register_metrics(registry=registry)
-    reporters.register_reporters(registry=registry)
+    metrics.register_metrics(registry=registry.registrar("tests"))
+    reporters.register_reporters(registry=registry.registrar("tests"))
 
     s = suite(tmp_path, seeds=1)
     run = tmp_path / "run"
