@@ -13,8 +13,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field, PositiveFloat
 
-from qarl_bench.api import Curriculum, CurriculumComponent, CurriculumContext, Params
-from qarl_bench.hookspecs import hookimpl
+from qarl_bench import Curriculum, CurriculumComponent, CurriculumContext, Params, hookimpl
 
 
 class FixedParams(Params):

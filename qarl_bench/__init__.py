@@ -9,6 +9,12 @@ components), and the host's entry points ``resolve_file`` (suite file -> Plan), 
 -> run folder) and ``write_report`` (run folders -> report). The SAC-family kit an algorithm builds
 on is ``qarl_bench.sac``; the conformance checks and pytest fixtures are ``qarl_bench.testing``.
 Names load on first use, so ``import qarl_bench`` stays light (no torch, no MuJoCo).
+
+Because it re-exports the host's entry points, the facade sits above every layer of the package
+(tests/test_layout.py): it is for third parties (``plugins/`` and ``examples/`` import from it), and
+the package's own modules, the built-ins among them, import their types from ``qarl_bench.api``,
+``hookspecs`` and ``errors``. ``_LAZY`` and the ``TYPE_CHECKING`` block below are one list written
+twice (for the import system and for type checkers); a test keeps them equal.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from qarl_bench.version import __version__
 
 _API = (
     "ActionAdversaryDecl", "AdversaryKindComponent", "ObservationAdversaryDecl", "Threat",

@@ -93,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
                 epilog=f"exit codes: 0 ok; 1 a trial failed or an internal error; 2 bad input or "
                 f"usage; 130 interrupted\n\nexamples:\n{top}\n\n`qarl-bench COMMAND --help` "
                 "describes each command.", formatter_class=argparse.RawDescriptionHelpFormatter)
-    from qarl_bench import __version__
+    from qarl_bench.version import __version__
 
     p.add_argument("--version", action="version", version=f"qarl-bench {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")

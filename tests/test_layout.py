@@ -3,25 +3,30 @@ that import only the public surface.
 
 The graph is read from the source (``ast``): module-level imports and the imports inside functions
 alike, so a lazy import cannot hide a cycle. Imports under ``if TYPE_CHECKING:`` are left out (they
-never run). An import of a package's submodule is an edge to the submodule, not to the package.
+never run), except the facade's: its ``TYPE_CHECKING`` block is the copy of its lazy map ``_LAZY``
+(a test keeps them equal), so those are the imports it makes on first use of a name. An import of a
+package's submodule is an edge to the submodule, not to the package.
 
 The layers, lowest first; a module may import its own layer and the ones below:
 
 | layer | modules | what it is |
 |---|---|---|
-| 0 | ``qarl_bench`` (the facade), ``api``, ``hookspecs``, ``errors`` | the contracts |
+| 0 | ``api``, ``hookspecs``, ``errors``, ``version`` | the contracts |
 | 1 | ``envs``, ``sac`` | the kits a plugin builds on |
 | 2 | ``builtins`` | the built-in plugins |
 | 3 | ``registry``, ``store`` | plugins loaded; the run store |
 | 4 | ``suite`` | YAML -> Plan |
 | 5 | ``run`` | Plan -> store |
 | 6 | ``report`` | store -> report |
-| 7 | ``cli``, ``testing``, ``scaffold`` | entry points |
+| 7 | ``qarl_bench`` (the facade), ``cli``, ``testing``, ``scaffold`` | entry points |
 
-A built-in imports only the public surface: ``qarl_bench``, ``api``, ``hookspecs``, ``errors``,
-``sac`` and ``envs`` (and their submodules), and the built-ins themselves. Three built-ins register
-host implementations and import them, listed in ``HOST_IMPLEMENTATIONS`` below with the reason.
-The registry loads the built-ins by name (``registry.BUILTINS``), which is no import edge.
+The facade re-exports the contracts and the host's entry points ``resolve_file``, ``run_plan`` and
+``write_report`` (layers 4 to 6), so it sits at the top: it is what a third party imports (plugins/ and
+examples/ do, as docs/plugins.md says), and no module of the package imports it. A built-in imports
+only the public surface below it: ``api``, ``hookspecs``, ``errors``, ``sac`` and ``envs`` (and their
+submodules), and the built-ins themselves. Three built-ins register host implementations and import
+them, listed in ``HOST_IMPLEMENTATIONS`` below with the reason. The registry loads the built-ins by name
+(``registry.BUILTINS``), which is no import edge.
 """
 
 from __future__ import annotations
@@ -32,18 +37,22 @@ from pathlib import Path
 PACKAGE = Path(__file__).parents[1] / "qarl_bench"
 
 LAYERS: dict[str, int] = {
-    "qarl_bench": 0, "qarl_bench.api": 0, "qarl_bench.hookspecs": 0, "qarl_bench.errors": 0,
+    "qarl_bench.api": 0, "qarl_bench.hookspecs": 0, "qarl_bench.errors": 0, "qarl_bench.version": 0,
     "qarl_bench.envs": 1, "qarl_bench.sac": 1,
     "qarl_bench.builtins": 2,
     "qarl_bench.registry": 3, "qarl_bench.store": 3,
     "qarl_bench.suite": 4,
     "qarl_bench.run": 5,
     "qarl_bench.report": 6,
-    "qarl_bench.cli": 7, "qarl_bench.testing": 7, "qarl_bench.conformance": 7, "qarl_bench.scaffold": 7,
+    "qarl_bench": 7, "qarl_bench.cli": 7, "qarl_bench.testing": 7, "qarl_bench.conformance": 7,
+    "qarl_bench.scaffold": 7,
 }
 
-PUBLIC = ("qarl_bench", "qarl_bench.api", "qarl_bench.hookspecs", "qarl_bench.errors", "qarl_bench.sac",
-          "qarl_bench.envs", "qarl_bench.builtins")
+PUBLIC = ("qarl_bench.api", "qarl_bench.hookspecs", "qarl_bench.errors", "qarl_bench.version",
+          "qarl_bench.sac", "qarl_bench.envs", "qarl_bench.builtins")
+FACADE = "qarl_bench"
+# What a third party imports (docs/plugins.md, "What you import"): plugins/ and examples/ hold to it.
+THIRD_PARTY = ("qarl_bench", "qarl_bench.sac", "qarl_bench.testing")
 
 HOST_IMPLEMENTATIONS = {  # (built-in, what it imports): why
     ("qarl_bench.builtins.executors", "qarl_bench.run.executor"): "registers the host's executors",
@@ -85,7 +94,7 @@ def imports(name: str, path: Path, package: bool, known: dict) -> set[str]:
 
     class Visitor(ast.NodeVisitor):
         def visit_If(self, node: ast.If) -> None:
-            if _type_checking(node.test):
+            if _type_checking(node.test) and name != FACADE:
                 for child in node.orelse:
                     self.visit(child)
             else:
@@ -176,6 +185,43 @@ def test_the_graph_is_read():  # the test below would pass on an empty graph
     assert "qarl_bench.builtins.qarl_agent" in edges["qarl_bench.builtins.qarl"]  # inside build()
     assert "qarl_bench.builtins.qarl" not in edges["qarl_bench.builtins.qarl_agent"]  # TYPE_CHECKING
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert {"qarl_bench.run.driver", "qarl_bench.report"} <= edges[FACADE]  # its lazy imports count
+
+
+def _facade_copy() -> dict[str, str]:
+    """Name -> module of the facade's ``if TYPE_CHECKING:`` imports."""
+    tree = ast.parse((PACKAGE / "__init__.py").read_text())
+    blocks = [node for node in tree.body if isinstance(node, ast.If) and _type_checking(node.test)]
+    assert len(blocks) == 1
+    return {alias.asname or alias.name: node.module for node in ast.walk(blocks[0])
+            if isinstance(node, ast.ImportFrom) for alias in node.names}
+
+
+def test_the_facade_lazy_map_equals_its_type_checking_copy():
+    """Editors and type checkers read the copy, ``import qarl_bench`` the map: the same names from
+    the same modules, and each name is where the map says."""
+    import importlib
+
+    import qarl_bench
+
+    assert _facade_copy() == qarl_bench._LAZY
+    assert sorted(qarl_bench.__all__) == sorted([*qarl_bench._LAZY, "__version__"])
+    for name, module in qarl_bench._LAZY.items():
+        assert getattr(importlib.import_module(module), name) is getattr(qarl_bench, name), name
+
+
+def test_third_party_code_imports_only_what_docs_plugins_md_offers():
+    """plugins/ and examples/ are written as a third party writes a plugin: from the facade, the kit
+    and the test helpers, nothing of the host's."""
+    outside = []
+    for path in sorted([*(PACKAGE.parent / "plugins").rglob("*.py"),
+                        *(PACKAGE.parent / "examples").rglob("*.py")]):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
+            outside += [f"{path.relative_to(PACKAGE.parent)}:{node.lineno} imports {n}" for n in names
+                        if n.split(".")[0] == "qarl_bench" and n not in THIRD_PARTY]
+    assert outside == []
 
 
 def test_no_import_cycle():

@@ -12,14 +12,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-import qarl_bench
+from qarl_bench.version import __version__
 
 PACKAGES = ("torch", "mujoco", "dm_control", "gymnasium", "numpy", "scipy", "pydantic", "pluggy")
 
 
 def versions() -> dict[str, str | None]:
     out: dict[str, str | None] = {"python": platform.python_version(),
-                                  "qarl_bench": qarl_bench.__version__}
+                                  "qarl_bench": __version__}
     for name in PACKAGES:
         try:
             out[name] = importlib.metadata.version(name.replace("_", "-"))
@@ -149,7 +149,7 @@ def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
         "trials": [t.id for t in plan.trials],
         "profile_budgets": profile_budgets(Path(plan.file)),
         "versions": versions(),
-        "git_commit": git_commit(Path(qarl_bench.__file__).resolve().parent),
+        "git_commit": git_commit(Path(__file__).resolve().parents[1]),  # the package folder
         "host": {"name": socket.gethostname(), "platform": platform.platform(),
                  "machine": platform.machine(), "cpus": _cpus(), "argv": sys.argv,
                  "instruction_set": instruction_set()},
