@@ -30,7 +30,7 @@ import torch  # noqa: E402
 
 from qarl_bench.api import AgentContext, Budget, CurriculumContext  # noqa: E402
 from qarl_bench.envs import load  # noqa: E402
-from qarl_bench.registry import default_registry  # noqa: E402
+from qarl_bench.registry import build_registry  # noqa: E402
 from qarl_bench.run.rollout import run_episodes  # noqa: E402
 
 TASK = "cartpole-swingup"
@@ -51,7 +51,7 @@ class UniformForce:
 
 
 def build(name: str, args, spec, make_env):
-    registry = default_registry()
+    registry = build_registry()
     component = registry.get("algorithm", name)
     fields = component.params.model_fields
     settings = {k: v for k, v in QUICK.items() if k in fields} if args.quick else {}

@@ -32,6 +32,7 @@ def main() -> None:
     import numpy as np
     import torch
 
+    from qarl_bench.registry import build_registry
     from qarl_bench.run.rollout import run_episodes
     from qarl_bench.run.worker import build_agent
     from qarl_bench.suite.resolve import resolve_file
@@ -41,8 +42,9 @@ def main() -> None:
         path = Path(tmp) / "suite.yaml"
         path.write_text(SUITE)
         plan = resolve_file(path)
+    registry = build_registry()
     for k in (1, 8):
-        agent, make_env, _ = build_agent(plan.trials[:k])
+        agent, make_env, _ = build_agent(plan.trials[:k], registry=registry)
         envs = [make_env() for _ in range(k)]
         seeds = np.arange(2 * k).reshape(k, 2)
         run_episodes(envs, agent.protagonist(), None, seeds[:, :1])  # warm up

@@ -16,7 +16,7 @@ import torch
 
 from qarl_bench.api import AgentContext, Budget, EnvironmentDecl
 from qarl_bench.builtins.force_curriculum import ForceCurriculumAgent, ForceCurriculumParams
-from qarl_bench.registry import default_registry
+from qarl_bench.registry import build_registry
 
 
 class Counting(ForceCurriculumAgent):
@@ -33,7 +33,7 @@ class Counting(ForceCurriculumAgent):
 
 def main(preset: str = "cartpole-balance", iterations: int = 3) -> None:
     torch.set_num_threads(1)
-    component = default_registry().get("environment", preset)
+    component = build_registry().get("environment", preset)
     decl = EnvironmentDecl.model_validate({**component.defaults, "id": preset})
     horizon = 500
 

@@ -15,11 +15,11 @@ import mujoco
 import numpy as np
 
 from qarl_bench.api import EnvironmentDecl
-from qarl_bench.registry import default_registry
+from qarl_bench.registry import build_registry
 
 
 def speed_ratio(preset: str, mass: float, recompute: bool, steps: int = 300) -> float:
-    component = default_registry().get("environment", preset)
+    component = build_registry().get("environment", preset)
     defaults = dict(component.defaults)
     robustness = {k: dict(v) for k, v in defaults["robustness"].items()}
     robustness["torso_mass"]["recompute_constants"] = recompute

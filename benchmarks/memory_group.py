@@ -49,19 +49,21 @@ def main(argv: list[str] | None = None) -> dict:
     os.environ.setdefault("MUJOCO_GL", "disable")
     import torch
 
+    from qarl_bench.registry import build_registry
     from qarl_bench.run.ray_executor import group_memory
     from qarl_bench.run.worker import GroupJob, build_agent
     from qarl_bench.suite.resolve import resolve_file
 
     torch.set_num_threads(1)
-    plan = resolve_file(args.suite, args.profile)
+    registry = build_registry()
+    plan = resolve_file(args.suite, args.profile, registry)
     trials = [t for t in plan.trials if t.env_id == args.task and t.algorithm_label == args.algorithm]
     if len(trials) < args.k:
         raise SystemExit(f"{args.task} x {args.algorithm}: {len(trials)} trials, fewer than K={args.k}")
     trials = trials[: args.k]
     rss0 = rss_mib()
     t0 = time.perf_counter()
-    agent, _, _ = build_agent(trials)
+    agent, _, _ = build_agent(trials, registry=registry)
     built = rss_mib()
     replay = 0
     for player in (agent.protagonist_player, agent.adversary_player):
@@ -85,7 +87,7 @@ def main(argv: list[str] | None = None) -> dict:
         "rss_full_buffers_mib": round(full, 1), "rss_after_checkpoint_mib": round(after_save, 1),
         "peak_rss_mib": round(peak_mib(), 1), "replay_mib": round(replay / 2**20, 1),
         "checkpoint_mib": round(checkpoint / 2**20, 1),
-        "estimate_mib": round(group_memory(GroupJob(trials, Path("."))) / 2**20, 1),
+        "estimate_mib": round(group_memory(GroupJob(trials, Path("."), registry=registry)) / 2**20, 1),
         "seconds": round(time.perf_counter() - t0, 1),
     }
     print(json.dumps(result), flush=True)

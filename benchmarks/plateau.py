@@ -48,10 +48,10 @@ def _agent(name: str, task: str, seeds, iterations: int, episodes: int, horizon:
 
     from qarl_bench.api import AgentContext, Budget
     from qarl_bench.envs import load
-    from qarl_bench.registry import default_registry
+    from qarl_bench.registry import build_registry
 
     torch.set_num_threads(1)
-    component = default_registry().get("algorithm", name)
+    component = build_registry().get("algorithm", name)
     params = component.params(**(overrides or {}), precision="fp32", device="cpu")
     make = partial(load, task, horizon=horizon)
     probe = make()

@@ -61,13 +61,14 @@ def suite_text(iterations: int, episodes: int) -> str:
 def direct(quick: bool = False, suite: str = "", iterations: int = 1) -> dict:
     import numpy as np
 
+    from qarl_bench.registry import build_registry
     from qarl_bench.run.rollout import run_episodes
     from qarl_bench.run.worker import build_agent
     from qarl_bench.suite.resolve import resolve_file
 
     total = Clock().start()
     trials = list(resolve_file(suite).trials)
-    agent, make_env, _ = build_agent(trials)
+    agent, make_env, _ = build_agent(trials, registry=build_registry())
     curve_envs = [make_env() for _ in trials]
     loop = Clock().start()
     for it in range(iterations):

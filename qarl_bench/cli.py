@@ -19,8 +19,12 @@ import tempfile
 import textwrap
 import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from qarl_bench.errors import SuiteError, UserError
+
+if TYPE_CHECKING:
+    from qarl_bench.registry import Registry
 
 SUITE = "SUITE is a suite file (YAML), e.g. suites/mujoco.yaml: its environments, algorithms, seeds, " \
         "budget, evaluation and report settings, and named profiles of changes to them."
@@ -249,13 +253,6 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _registry():
-    """The components of this process, built once and handed down each command's path."""
-    from qarl_bench.registry import default_registry
-
-    return default_registry()
-
-
 def _number(text: str, low: float, what: str) -> float:
     try:
         value = float(text)
@@ -295,11 +292,11 @@ def _size(text: str) -> int:
 RAY_FLAGS = {"address": "address", "ray_cpus": "cpus", "ray_gpus": "gpus", "ray_memory": "memory"}
 
 
-def cmd_validate(args: argparse.Namespace) -> int:
+def cmd_validate(args: argparse.Namespace, registry: Registry) -> int:
     """Without --profile, every profile of every suite: the default's line first, then the others'."""
     from qarl_bench.suite.resolve import resolve_file, validate_file
 
-    registry, problems = _registry(), []
+    problems = []
     for suite in args.suites:
         try:
             if args.profile is None:
@@ -334,13 +331,12 @@ def _count(n: int) -> str:
     return str(n)
 
 
-def cmd_plan(args: argparse.Namespace) -> int:
+def cmd_plan(args: argparse.Namespace, registry: Registry) -> int:
     from rich.console import Console
     from rich.table import Table
 
     from qarl_bench.suite.resolve import resolve_file
 
-    registry = _registry()
     plan = resolve_file(args.suite, args.profile, registry=registry, overrides=args.overrides)
     _warn(plan)
     table = Table(title=f"{plan.suite} / {plan.profile}")
@@ -388,7 +384,7 @@ def _print_cost(plan, jobs: int | None, seed_batch: int | None, registry) -> Non
           f"{cal.load_words()})")
 
 
-def _confirm(plan, args: argparse.Namespace, cal=None, registry=None) -> None:
+def _confirm(plan, args: argparse.Namespace, cal, registry) -> None:
     """A plan of days, started without --profile (the base suite is usually the full study), runs
     only when confirmed: --yes, or 'y' on a terminal. Its cost is ``plan``'s estimate (``cal``; the
     rough fixed rates when this host has no calibration)."""
@@ -438,7 +434,7 @@ def _run_dir(plan, args: argparse.Namespace) -> Path:
     return out
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def cmd_run(args: argparse.Namespace, registry: Registry) -> int:
     from qarl_bench.run.driver import run_plan
     from qarl_bench.suite.resolve import resolve_file
 
@@ -448,7 +444,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         given = ", ".join("--" + flag.replace("_", "-") for flag in RAY_FLAGS
                           if getattr(args, flag) is not None)
         raise UserError(f"{given}: for --executor ray only (this run uses {args.executor!r})")
-    registry = _registry()  # one registry for the whole run path, resolve to store
     plan = resolve_file(args.suite, args.profile, registry=registry, overrides=args.overrides)
     _warn(plan)
     calibration = _calibration(plan)  # one estimate for the guard and the ETA, as plan prints it
@@ -476,7 +471,7 @@ def _summary_words(summary) -> str:
             f"{summary.failed} failed, {summary.skipped} already complete")
 
 
-def cmd_report(args: argparse.Namespace) -> int:
+def cmd_report(args: argparse.Namespace, registry: Registry) -> int:
     from qarl_bench.report import write_report
 
     runs = [Path(r) for r in args.runs]
@@ -486,7 +481,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("reports") / runs[0].name
     overrides = {k: v for k, v in (("metric", args.metric), ("reference", args.reference),
                                    ("formats", args.formats)) if v is not None}
-    written = write_report(runs, out, registry=_registry(), overrides=overrides)
+    written = write_report(runs, out, registry=registry, overrides=overrides)
     for run in runs:  # what produced the numbers travels with them
         manifest = run / "manifest.json"
         if manifest.exists():
@@ -505,8 +500,7 @@ def _open_hint(out: Path, written) -> str:
     return ""
 
 
-def cmd_plugins(args: argparse.Namespace) -> int:
-    registry = _registry()
+def cmd_plugins(args: argparse.Namespace, registry: Registry) -> int:
     if args.json:
         from qarl_bench.registry import describe
 
@@ -527,7 +521,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_render(args: argparse.Namespace) -> int:
+def cmd_render(args: argparse.Namespace, registry: Registry) -> int:
     from qarl_bench.run.render import render_in_subprocess
 
     run = Path(args.run_dir)
@@ -542,10 +536,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_verify(args: argparse.Namespace) -> int:
+def cmd_verify(args: argparse.Namespace, registry: Registry) -> int:
     from qarl_bench.run.verify import verify
 
-    verdict = verify(Path(args.run), args.trial, args.iterations, registry=_registry())
+    verdict = verify(Path(args.run), args.trial, args.iterations, registry)
     if verdict.ok:
         print(f"match: trial {verdict.trial} reproduces its stored digests for {verdict.iterations} "
               "iteration(s)")
@@ -562,10 +556,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 
-def cmd_schema(args: argparse.Namespace) -> int:
+def cmd_schema(args: argparse.Namespace, registry: Registry) -> int:
     from qarl_bench.suite.jsonschema import render
 
-    text = render(_registry())
+    text = render(registry)
     if args.out:
         Path(args.out).write_text(text)
         print(f"schema written to {args.out}")
@@ -574,7 +568,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_new_plugin(args: argparse.Namespace) -> int:
+def cmd_new_plugin(args: argparse.Namespace, registry: Registry | None) -> int:
     from qarl_bench.scaffold import write_package
 
     folder = write_package(args.name, args.kind, Path(args.out) if args.out else None)
@@ -583,9 +577,9 @@ def cmd_new_plugin(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warn_broken() -> None:
+def _warn_broken(registry: Registry) -> None:
     """Every command that loads the plugins says which were skipped (one line each)."""
-    for broken in _registry().broken:
+    for broken in registry.broken:
         print(f"qarl-bench: warning: {broken}", file=sys.stderr)
 
 
@@ -593,6 +587,7 @@ COMMANDS = {"validate": cmd_validate, "plan": cmd_plan, "run": cmd_run, "report"
             "plugins": cmd_plugins, "render": cmd_render, "verify": cmd_verify, "schema": cmd_schema,
             "new-plugin": cmd_new_plugin}
 WARN_BROKEN = ("validate", "plan", "run", "report", "render", "verify", "schema")
+NO_REGISTRY = ("new-plugin",)  # writes files from templates: no plugin is loaded
 
 
 def _log_path() -> Path:
@@ -609,9 +604,13 @@ def main(argv: list[str] | None = None) -> int:
     # started with `&` or nohup must still stop cleanly on `kill -INT`.
     previous_int = signal.signal(signal.SIGINT, _terminate)
     try:
+        # The one registry of this process: every command's path is handed it, none builds another.
+        from qarl_bench.registry import build_registry
+
+        registry = None if args.command in NO_REGISTRY else build_registry()
         if args.command in WARN_BROKEN:
-            _warn_broken()
-        return COMMANDS[args.command](args)
+            _warn_broken(registry)
+        return COMMANDS[args.command](args, registry)
     except SuiteError as exc:
         for problem in exc.problems:
             print(problem, file=sys.stderr)

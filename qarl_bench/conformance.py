@@ -14,7 +14,7 @@ import numpy as np
 
 from qarl_bench.api import EnvironmentComponent, EnvironmentDecl, EnvSpec, TwoPlayerEnv
 from qarl_bench.errors import UserError, did_you_mean
-from qarl_bench.registry import HOOK_ORDER, EnvironmentTarget, Registry, default_registry, environment_target
+from qarl_bench.registry import HOOK_ORDER, EnvironmentTarget, Registry, build_registry, environment_target
 
 
 def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
@@ -47,6 +47,13 @@ def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
 
 
 @cache
+def installed_registry() -> Registry:
+    """Every source's components (``build_registry``: the built-ins, installed and local plugins),
+    loaded once per test process: where a check looks up what the registry it was given lacks."""
+    return build_registry()
+
+
+@cache
 def _builtin_environments() -> Registry:
     import importlib
 
@@ -68,7 +75,7 @@ def _target(name: str, view: Registry) -> tuple[EnvironmentComponent, Environmen
     when ``view`` lacks what is needed."""
     component = view.find("environment", name)
     if component is None:
-        component = default_registry().find("environment", name)
+        component = installed_registry().find("environment", name)
     if component is None:
         known = view.names("environment")
         raise UserError(f"unknown environment {name!r}{did_you_mean(name, known)}: a plugin's "
@@ -77,7 +84,7 @@ def _target(name: str, view: Registry) -> tuple[EnvironmentComponent, Environmen
     try:
         return component, environment_target(view, component)
     except UserError:  # its backend comes from an installed or local plugin
-        return component, environment_target(view, component, fallback=default_registry())
+        return component, environment_target(view, component, fallback=installed_registry())
 
 
 def _resolve(task: str, registry: Registry | None,

@@ -9,7 +9,9 @@ or it registers a name another source has) is skipped: its components are missin
 keeps why (``Registry.broken``), which ``plugins`` shows and every other command warns about.
 
 A hook is called with a ``Registrar``, the ``add_*`` methods alone, never with the ``Registry`` itself:
-the table is read by the host once every hook has run.
+the table is read by the host once every hook has run. ``build_registry`` builds it; the command line
+does once per process (``cli.main``), as does each worker process (``run.worker.process_registry``),
+and hands it down: the host keeps no global one.
 """
 
 from __future__ import annotations
@@ -21,7 +23,6 @@ import os
 import sys
 import traceback
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -395,12 +396,6 @@ def build_registry() -> Registry:
                 failed.add(source)
                 registry.broken.append(_broken(source, exc, registry._drop_source(source)))
     return registry
-
-
-@cache
-def default_registry() -> Registry:
-    """The process-wide registry (built once; tests build their own with ``build_registry``)."""
-    return build_registry()
 
 
 def describe(registry: Registry) -> dict[str, Any]:

@@ -57,9 +57,10 @@ from qarl_bench.conformance import (  # noqa: F401 - check_environment is part o
     check_environment,
     env_factory,
     environment_decl,
+    installed_registry,
     registry_of,
 )
-from qarl_bench.registry import Registry, default_registry
+from qarl_bench.registry import Registry
 
 TINY_SAC = dict(hidden=(16,), batch_size=16, learning_starts=16, actor_starts=16)
 """Small networks and early learning, for every params model that has these SAC fields."""
@@ -120,7 +121,7 @@ def curriculum_factory(component: AlgorithmComponent, setup: Setup, spec: Any,
         return None
     name = caps.default_curriculum
     teacher = (registry.find("curriculum", name) if registry else None) \
-        or default_registry().get("curriculum", name)
+        or installed_registry().get("curriculum", name)
     cctx = CurriculumContext(setup.iterations, setup.episodes_per_phase, spec.gamma, setup.horizon)
     return partial(teacher.build, teacher.params(), cctx)
 

@@ -85,20 +85,22 @@ def test_the_question_on_a_terminal(monkeypatch, tmp_path):
 
     from qarl_bench.cli import _confirm
     from qarl_bench.errors import UserError
+    from qarl_bench.registry import build_registry
     from qarl_bench.suite.resolve import resolve_file
 
-    plan = resolve_file(_suite(tmp_path, iterations=10**6, algorithm="sac", horizon=100), None)
+    registry = build_registry()
+    plan = resolve_file(_suite(tmp_path, iterations=10**6, algorithm="sac", horizon=100), None, registry)
     args = argparse.Namespace(yes=False, profile=None, suite="s.yaml")
     monkeypatch.setattr(sys.stdin, "isatty", lambda: True, raising=False)
     monkeypatch.setattr("builtins.input", lambda prompt: "n")
     with pytest.raises(UserError, match="not started"):
-        _confirm(plan, args)
+        _confirm(plan, args, None, registry)
     monkeypatch.setattr("builtins.input", lambda prompt: "y")
-    _confirm(plan, args)  # confirmed: no error
-    _confirm(plan, argparse.Namespace(yes=True, profile=None, suite="s.yaml"))
-    small = resolve_file(_suite(tmp_path), None)
+    _confirm(plan, args, None, registry)  # confirmed: no error
+    _confirm(plan, argparse.Namespace(yes=True, profile=None, suite="s.yaml"), None, registry)
+    small = resolve_file(_suite(tmp_path), None, registry)
     monkeypatch.setattr("builtins.input", lambda prompt: pytest.fail("asked for a small plan"))
-    _confirm(small, args)
+    _confirm(small, args, None, registry)
 
 
 def test_one_folder_for_one_study_and_progress_lines(tmp_path):

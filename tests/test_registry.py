@@ -145,30 +145,24 @@ def test_broken_plugins_are_reported_by_every_command_and_block_only_their_users
                                                                                  capsys):
     import json
 
-    from qarl_bench import registry as registry_module
-
     local_plugins(tmp_path, monkeypatch, broken="raise ImportError('needs a missing library')\n")
-    registry_module.default_registry.cache_clear()
-    try:
-        assert main(["plugins", "--json"]) == 0
-        listing = json.loads(capsys.readouterr().out)
-        (broken,) = listing["broken"]
-        assert broken["error"] == "ImportError" and broken["location"].endswith("broken.py:1")
-        assert any(c["kind"] == "algorithm" and c["name"] == "sac" for c in listing["components"])
-        assert main(["plugins"]) == 0
-        assert "broken and skipped: ImportError: needs a missing library" in capsys.readouterr().err
-        suite = tmp_path / "s.yaml"
-        suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\nalgorithms: [sac]\n")
-        assert main(["validate", str(suite)]) == 0
-        assert "warning: plugin" in capsys.readouterr().err
-        suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\n"
-                         "algorithms: [dr-sac]\n")
-        assert main(["validate", str(suite)]) == 2
-        err = capsys.readouterr().err
-        assert f"{suite}:4:14: unknown algorithm 'dr-sac'" in err
-        assert "ImportError: needs a missing library" in err.splitlines()[-1]
-    finally:
-        registry_module.default_registry.cache_clear()
+    assert main(["plugins", "--json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    (broken,) = listing["broken"]
+    assert broken["error"] == "ImportError" and broken["location"].endswith("broken.py:1")
+    assert any(c["kind"] == "algorithm" and c["name"] == "sac" for c in listing["components"])
+    assert main(["plugins"]) == 0
+    assert "broken and skipped: ImportError: needs a missing library" in capsys.readouterr().err
+    suite = tmp_path / "s.yaml"
+    suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\nalgorithms: [sac]\n")
+    assert main(["validate", str(suite)]) == 0
+    assert "warning: plugin" in capsys.readouterr().err
+    suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\n"
+                     "algorithms: [dr-sac]\n")
+    assert main(["validate", str(suite)]) == 2
+    err = capsys.readouterr().err
+    assert f"{suite}:4:14: unknown algorithm 'dr-sac'" in err
+    assert "ImportError: needs a missing library" in err.splitlines()[-1]
 
 
 def test_plugins_command_lists_kind_name_source(capsys):
@@ -236,3 +230,37 @@ def test_the_registrar_has_exactly_the_add_methods_the_hooks_document():
             assert "only adds components" in str(exc)
         else:
             raise AssertionError(f"the registrar gives away {name!r}")
+
+
+TINY = """\
+name: s
+seeds: 1
+budget: {iterations: 1, episodes_per_phase: 1, horizon: 10, checkpoint_every: 1}
+environments: [cartpole-swingup]
+algorithms: [random]
+evaluation: {episodes: 1, sweeps: false, grid: false, curve_episodes: 1}
+"""
+
+
+def test_a_command_builds_one_registry_and_hands_it_down(tmp_path, monkeypatch, capsys):
+    """validate, run (inline: the group trains in this process) and report: one Registry each, the
+    one cli.main builds; nothing below it builds or keeps another."""
+    from qarl_bench import registry as registry_module
+
+    made = []
+    real_init = registry_module.Registry.__init__
+
+    def counted(self):
+        made.append(self)
+        real_init(self)
+
+    monkeypatch.setattr(registry_module.Registry, "__init__", counted)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.yaml").write_text(TINY)
+    for argv in (["validate", "s.yaml"],
+                 ["run", "s.yaml", "--executor", "inline", "--plain", "--out", "run"],
+                 ["report", "run", "--out", "report", "--formats", "csv,markdown"]):
+        made.clear()
+        assert main(argv) == 0, capsys.readouterr().err
+        assert len(made) == 1, f"{argv[0]} built {len(made)} registries"
+    assert (tmp_path / "report" / "results.csv").is_file()

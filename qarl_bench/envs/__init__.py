@@ -63,10 +63,11 @@ def load(name: str, horizon: int = 500, **overrides: Any) -> TwoPlayerEnv:
 
 
 def _load_plugin(name: str, horizon: int, overrides: dict[str, Any], table: dict[str, Any]) -> TwoPlayerEnv:
-    """An installed or local plugin's environment, built as a suite entry naming it would be."""
-    from qarl_bench.registry import default_registry, environment_target
+    """An installed or local plugin's environment, built as a suite entry naming it would be (every
+    plugin source loaded for this call: the host never calls ``load``)."""
+    from qarl_bench.registry import build_registry, environment_target
 
-    registry = default_registry()
+    registry = build_registry()
     component = registry.find("environment", name)
     if component is None:
         known = registry.names("environment")

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from qarl_bench.api import MetricComponent
 from qarl_bench.report import aggregate
 from qarl_bench.report.config import ReportConfig
 from qarl_bench.report.data import ReportData
+
+if TYPE_CHECKING:
+    from qarl_bench.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,9 @@ class ReportContext:
     build_sections: Callable[[ReportContext], list[Section]] | None = None
     build_figures: Callable[[ReportContext], dict[str, list[Figure]]] | None = None
     videos: list[dict] = field(default_factory=list)  # report: {videos: true}; see report.videos
+    # where the stored trials' environments (their models, read for nominal values and weights) and
+    # the suite's components (pricing a profile) come from: the report's caller's
+    registry: Registry = field(kw_only=True, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property

@@ -274,7 +274,7 @@ def _env_config(ctx: ReportContext, env: str) -> dict:
 def _nominals(ctx: ReportContext, env: str) -> dict[str, float | None]:
     cache = ctx._cache.setdefault("nominal", {})
     if env not in cache:
-        cache[env] = nominal_values(_env_config(ctx, env))
+        cache[env] = nominal_values(_env_config(ctx, env), ctx.registry)
     return cache[env]
 
 

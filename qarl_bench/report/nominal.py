@@ -12,9 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from qarl_bench.registry import Registry
 
 UNITS = {"mass": "kg", "friction": "friction coefficient", "gear": "gear ratio",
          "damping": "damping coefficient", "gravity": "m/s^2", "observation_noise": "sigma",
@@ -32,13 +35,11 @@ def _decl(config: dict[str, Any]):
 
 
 @contextmanager
-def built_model(decl: Any) -> Iterator[Any]:
-    """The MuJoCo model of a stored environment declaration (built, never stepped; closed after), or
-    None when it cannot be built here (a plugin missing) or has no model."""
+def built_model(decl: Any, registry: Registry) -> Iterator[Any]:
+    """The MuJoCo model of a stored environment declaration (built by ``registry``'s component, never
+    stepped; closed after), or None when it cannot be built here (a plugin missing) or has no model."""
     try:
-        from qarl_bench.registry import default_registry
-
-        env = default_registry().get("environment", decl.component).build(decl, decl.horizon or 1)
+        env = registry.get("environment", decl.component).build(decl, decl.horizon or 1)
     except Exception:  # noqa: BLE001 - not buildable here (a plugin missing): unknown, not wrong
         yield None
         return
@@ -85,8 +86,9 @@ def _from_model(model: Any, p: Any) -> float | None:
     return None if values is None else _same(values)
 
 
-def nominal_values(config: dict[str, Any]) -> dict[str, float | None]:
-    """parameter -> its nominal value in the environment of one stored trial config."""
+def nominal_values(config: dict[str, Any], registry: Registry) -> dict[str, float | None]:
+    """parameter -> its nominal value in the environment of one stored trial config (built by
+    ``registry``'s component where the value is read from the model)."""
     decl = _decl(config)
     if decl is None:
         return {}
@@ -96,7 +98,7 @@ def nominal_values(config: dict[str, Any]) -> dict[str, float | None]:
                 and p.kind in UNITS and p.kind not in NOISES}
     if not absolute:
         return out
-    with built_model(decl) as model:
+    with built_model(decl, registry) as model:
         for name, p in absolute.items():
             try:
                 out[name] = _from_model(model, p) if model is not None else None

@@ -20,13 +20,16 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from qarl_bench.report import aggregate
 from qarl_bench.report.context import ReportContext, Section, Table
 from qarl_bench.report.measures import comparison_measures
+
+if TYPE_CHECKING:
+    from qarl_bench.registry import Registry
 
 DASH = "–"
 POWER = 0.8
@@ -49,7 +52,7 @@ def _pairs(ctx: ReportContext) -> list[tuple[str, str]]:
 
 @lru_cache(maxsize=32)
 def _plan_cpu_s(suite_file: str, profile: str | None, overrides: tuple[str, ...],
-                seeds: int) -> float | str:
+                seeds: int, registry: Registry) -> float | str:
     """The plan's CPU seconds for the profile with ``seeds`` seeds, or why it is not priced. The one
     call site of the cost estimator (``run.cost``) in the report."""
     from qarl_bench.run import cost
@@ -58,24 +61,24 @@ def _plan_cpu_s(suite_file: str, profile: str | None, overrides: tuple[str, ...]
     if not Path(suite_file).is_file():
         return f"the suite file {suite_file} is not here"
     try:
-        plan = resolve_file(suite_file, profile, overrides=(*overrides, f"seeds={seeds}"))
+        plan = resolve_file(suite_file, profile, registry, overrides=(*overrides, f"seeds={seeds}"))
     except Exception as exc:  # noqa: BLE001 - a suite file that changed since the run
         return f"the suite file no longer resolves ({str(exc).splitlines()[0][:80]})"
     cal = cost.calibration(plan.trials, measure=False)
     if cal is None:
         return ("this host's cached calibration does not cover the profile's tasks (`qarl-bench "
                 "plan` on the suite file and profile measures them)")
-    return cost.estimate(plan, 1, cal).cpu_s
+    return cost.estimate(plan, 1, cal, None, registry).cpu_s
 
 
-def _price(manifest: dict[str, Any], seeds: int | None) -> str:
+def _price(manifest: dict[str, Any], seeds: int | None, registry: Registry) -> str:
     if seeds is None:
         return DASH
     suite_file = manifest.get("suite_file")
     if not suite_file:
         return "not priced: the manifest names no suite file"
     got = _plan_cpu_s(str(suite_file), manifest.get("profile"),
-                      tuple(manifest.get("overrides") or ()), int(seeds))
+                      tuple(manifest.get("overrides") or ()), int(seeds), registry)
     if isinstance(got, str):
         return f"not priced: {got}"
     from qarl_bench.run.cost import hours
@@ -204,7 +207,7 @@ def section(ctx: ReportContext) -> Section | None:
             rows.append((f"{a} vs {b}", m.label,
                          DASH if not np.isfinite(found.effect) else f"{found.effect:+.2f}",
                          seeds, DASH if not np.isfinite(found.power) else f"{found.power:.0%}",
-                         _price(manifest, found.seeds)))
+                         _price(manifest, found.seeds, ctx.registry)))
     if not rows:
         return None
     table = Table(

@@ -11,12 +11,15 @@ says so.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from qarl_bench.report.context import ReportContext, Table
 from qarl_bench.report.nominal import _decl, built_model
+
+if TYPE_CHECKING:
+    from qarl_bench.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -32,13 +35,13 @@ class Push:
         return self.bound / self.weight if self.weight > 0 else float("nan")
 
 
-def pushes(config: dict[str, Any]) -> list[Push] | None:
-    """The pushed bodies of one stored trial config with their bound and weight; None when the
-    environment has no adversary or cannot be built here."""
+def pushes(config: dict[str, Any], registry: Registry) -> list[Push] | None:
+    """The pushed bodies of one stored trial config with their bound and weight (its model built by
+    ``registry``'s component); None when the environment has no adversary or cannot be built here."""
     decl = _decl(config)
     if decl is None or decl.adversary is None or getattr(decl.adversary, "kind", "force") != "force":
         return None  # an action or observation adversary pushes no body
-    with built_model(decl) as model:
+    with built_model(decl, registry) as model:
         if model is None:
             return None
         try:
@@ -84,7 +87,7 @@ def strength_table(ctx: ReportContext) -> Table | None:
     for env in data.environments():
         trial = next((t for t in data.trials if t.environment == env and t.config.get("environment")),
                      None)
-        found = pushes(trial.config) if trial is not None else None
+        found = pushes(trial.config, ctx.registry) if trial is not None else None
         if not found:
             continue
         bodies = "; ".join(f"{p.body} ({'/'.join(p.axes)}): {p.bound:g} N = {p.ratio:.2f} x its "

@@ -51,15 +51,16 @@ def write_report(
     """Write the report of one or more run folders into ``out``; returns the written files, sorted.
 
     ``config``: the report settings; None reads them from the first run whose meta has "report"
-    (else the defaults). ``registry``: where reporters and metrics come from (default: the process's).
+    (else the defaults). ``registry``: where reporters, metrics and the stored trials' environments
+    come from (a script's call without one builds it here, from every plugin source).
     ``log``: where a skipped step says why, one line (default: standard error).
     ``overrides``: settings that replace those (the command line's --metric, --reference,
     --formats), checked first and named in errors as options.
     """
     if registry is None:
-        from qarl_bench.registry import default_registry
+        from qarl_bench.registry import build_registry
 
-        registry = default_registry()
+        registry = build_registry()
     data = load([Path(p) for p in run_dirs])
     if overrides:
         problems = report_problems(overrides, registry, data.algorithms())
@@ -87,7 +88,7 @@ def write_report(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ctx = ReportContext(data, cfg, out, metrics, tuple(names), build_sections=sections,
-                        build_figures=all_figures)
+                        build_figures=all_figures, registry=registry)
     if cfg.videos:
         from qarl_bench.report import videos
 

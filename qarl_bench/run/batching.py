@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from qarl_bench.registry import Registry, default_registry
+from qarl_bench.registry import Registry
 from qarl_bench.suite.plan import Trial, group_trials
 
 MAX_AUTO_BATCH = 8
@@ -18,13 +18,12 @@ def default_jobs() -> int:
 
 
 def batch_size(trial: Trial, override: int | None, configurations: int = 1, jobs: int = 1,
-               seeds: int = MAX_AUTO_BATCH, registry: Registry | None = None) -> int:
+               seeds: int = MAX_AUTO_BATCH, *, registry: Registry) -> int:
     """Seeds per process: the suite's or command line's choice; 'auto' keeps every core busy.
 
     'auto' stacks up to 8 seeds of one configuration (faster per seed than one process each, see
     benchmarks/), but splits them when there are fewer configurations than worker processes.
     """
-    registry = registry or default_registry()
     caps = registry.get("algorithm", trial.algorithm).capabilities
     if not caps.seed_batching:
         return 1
@@ -37,12 +36,12 @@ def batch_size(trial: Trial, override: int | None, configurations: int = 1, jobs
 
 
 def _by_batch(trials: list[Trial], override: int | None, jobs: int,
-              registry: Registry | None = None) -> list[list[list[Trial]]]:
+              registry: Registry) -> list[list[list[Trial]]]:
     by_key: dict[str, list[Trial]] = {}
     for t in trials:
         by_key.setdefault(t.group_key, []).append(t)
     by_size: dict[int, list[Trial]] = {}
     for members in by_key.values():
-        size = batch_size(members[0], override, len(by_key), jobs, len(members), registry)
+        size = batch_size(members[0], override, len(by_key), jobs, len(members), registry=registry)
         by_size.setdefault(size, []).extend(members)
     return [group_trials(ts, size) for size, ts in sorted(by_size.items())]

@@ -42,10 +42,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from qarl_bench.errors import UserError
 from qarl_bench.suite.plan import Plan, Trial, digest
+
+if TYPE_CHECKING:
+    from qarl_bench.registry import Registry
 
 CALIBRATION_FORMAT = 2
 REFERENCE = {"obs_dim": 17, "act_dim": 6, "batch_size": 256}  # dm_control cheetah-run
@@ -385,14 +388,14 @@ def measure_networks(window: float = 0.3) -> dict[str, Any]:
     return {"update": update, "act": act}
 
 
-def measure_env_step(decl: dict[str, Any], horizon: int, window: float = 0.3) -> dict[str, Any]:
+def measure_env_step(decl: dict[str, Any], horizon: int, registry: Registry,
+                     window: float = 0.3) -> dict[str, Any]:
     import numpy as np
 
     from qarl_bench.api import EnvironmentDecl
-    from qarl_bench.registry import default_registry
 
     parsed = EnvironmentDecl.model_validate(decl)
-    env = default_registry().get("environment", parsed.component).build(parsed, horizon)
+    env = registry.get("environment", parsed.component).build(parsed, horizon)
     rng = np.random.default_rng(0)
     spec = env.spec
     episode = [0]
@@ -435,8 +438,15 @@ def main() -> int:
     out: dict[str, Any] = {}
     if request.get("networks"):
         out["networks"] = {**measure_networks(), "load": _load()}
-    out["env_step"] = {key: measure_env_step(e["decl"], e["horizon"])
-                       for key, e in request.get("environments", {}).items()}
+    environments = request.get("environments", {})
+    if environments:
+        from qarl_bench.registry import build_registry
+
+        registry = build_registry()  # this process's, from the same plugin sources as its parent's
+        out["env_step"] = {key: measure_env_step(e["decl"], e["horizon"], registry)
+                           for key, e in environments.items()}
+    else:
+        out["env_step"] = {}
     print(json.dumps(out))
     return 0
 
@@ -444,14 +454,12 @@ def main() -> int:
 # --- the estimate -----------------------------------------------------------------------------------
 
 
-def _players(trial: Trial, registry=None) -> int:
-    from qarl_bench.registry import default_registry
-
-    caps = (registry or default_registry()).get("algorithm", trial.algorithm).capabilities
+def _players(trial: Trial, registry: Registry) -> int:
+    caps = registry.get("algorithm", trial.algorithm).capabilities
     return 2 if caps.needs_adversary else 1
 
 
-def curve_env_steps(trial: Trial, registry=None) -> int:
+def curve_env_steps(trial: Trial, registry: Registry) -> int:
     """Learning-curve episodes after every iteration: nominal, and against the adversary if any."""
     from qarl_bench.suite.schema import EvaluationConfig
 
@@ -460,7 +468,7 @@ def curve_env_steps(trial: Trial, registry=None) -> int:
     return trial.budget["iterations"] * cfg.curve_episodes * horizon * _players(trial, registry)
 
 
-def _networks_of(trial: Trial, registry) -> tuple[tuple[int, ...], int]:
+def _networks_of(trial: Trial, registry: Registry) -> tuple[tuple[int, ...], int]:
     component = registry.get("algorithm", trial.algorithm)
     try:
         params = component.params.model_validate(trial.params)
@@ -469,13 +477,10 @@ def _networks_of(trial: Trial, registry) -> tuple[tuple[int, ...], int]:
     return tuple(getattr(params, "hidden", DEFAULT_HIDDEN)), int(getattr(params, "batch_size", DEFAULT_BATCH))
 
 
-def trial_parts(trial: Trial, cal: Calibration, registry=None, k: int = 1) -> tuple[float, float]:
+def trial_parts(trial: Trial, cal: Calibration, registry: Registry, k: int = 1) -> tuple[float, float]:
     """CPU seconds of one trial trained in a group of ``k`` seeds (its share of the group):
     (training with its learning curves, final evaluation). ``registry``: where the algorithm comes
-    from (default: the process's)."""
-    from qarl_bench.registry import default_registry
-
-    registry = registry or default_registry()
+    from."""
     hidden, batch = _networks_of(trial, registry)
     key = env_key(trial)
     obs_dim, act_dim = cal.dims(key)
@@ -485,11 +490,11 @@ def trial_parts(trial: Trial, cal: Calibration, registry=None, k: int = 1) -> tu
     return train, trial.estimate.get("eval_env_steps", 0) * step
 
 
-def trial_seconds(trial: Trial, cal: Calibration, registry=None, k: int = 1) -> float:
+def trial_seconds(trial: Trial, cal: Calibration, registry: Registry, k: int = 1) -> float:
     return sum(trial_parts(trial, cal, registry, k))
 
 
-def group_parts(trials: Sequence[Trial], cal: Calibration, registry=None) -> tuple[float, float]:
+def group_parts(trials: Sequence[Trial], cal: Calibration, registry: Registry) -> tuple[float, float]:
     """A group's estimate (training, evaluation): its trials trained together, at its width."""
     parts = [trial_parts(t, cal, registry, len(trials)) for t in trials]
     return sum(p[0] for p in parts), sum(p[1] for p in parts)
@@ -512,8 +517,8 @@ def schedule(durations: Sequence[float], jobs: int) -> float:
     return max(loads)
 
 
-def estimate(plan: Plan, jobs: int, cal: Calibration, seed_batch: int | None = None,
-             registry=None) -> Cost:
+def estimate(plan: Plan, jobs: int, cal: Calibration, seed_batch: int | None,
+             registry: Registry) -> Cost:
     """The plan's cost on this host with ``jobs`` worker processes, its groups formed as the driver
     forms them, each charged at its width (what ``run``'s guard and ETA use too)."""
     from qarl_bench.run.batching import _by_batch

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from qarl_bench.errors import StorageError, is_storage_error
-from qarl_bench.registry import Registry, default_registry
+from qarl_bench.registry import Registry, build_registry
 from qarl_bench.run.batching import _by_batch, batch_size, default_jobs  # noqa: F401 (re-exported)
 from qarl_bench.run.cost import group_parts
 from qarl_bench.run.invocations import Invocation
@@ -63,13 +63,15 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
     """Run (or resume) a plan into ``run_dir``.
 
     ``timeout`` (seconds per group attempt) overrides the suite's ``budget.timeout``; a worker that dies
-    is replaced and its group retried from its last checkpoint ``max_retries`` times. ``registry``
-    (default: the process-wide one) names the components the plan uses. ``calibration``: this host's
+    is replaced and its group retried from its last checkpoint ``max_retries`` times. ``registry``: the
+    components the plan uses, the one it was resolved with (a script's call without one builds it
+    here, from every plugin source). ``calibration``: this host's
     (``qarl_bench.run.cost``), for an ETA that starts from the plan's estimate. ``executor_options``
     go to the executor's ``make`` (the ray executor's address and resources).
     """
     run_dir = Path(run_dir)
-    registry = registry or default_registry()
+    if registry is None:
+        registry = build_registry()
     executor_component = registry.find("executor", executor)
     if executor_component is None:
         from qarl_bench.errors import UserError, did_you_mean

@@ -74,10 +74,9 @@ def _ray():
 
 
 def replay_bytes(job: GroupJob) -> int:
-    """Bytes of the group's replay buffers when full: players x seeds x capacity x row (fp32)."""
-    from qarl_bench.registry import default_registry
-
-    registry = default_registry()
+    """Bytes of the group's replay buffers when full: players x seeds x capacity x row (fp32).
+    ``job``: as the driver made it, with its registry."""
+    registry = job.registry
     first = job.trials[0]
     algorithm = registry.get("algorithm", first.algorithm)
     size = getattr(algorithm.params.model_validate(first.params), "buffer_size", None)
@@ -85,7 +84,7 @@ def replay_bytes(job: GroupJob) -> int:
         return 0
     horizon = first.environment.horizon or first.budget["horizon"]
     capacity = min(size, first.budget["iterations"] * first.budget["episodes_per_phase"] * horizon)
-    spec = _spec(first, horizon)
+    spec = _spec(first, horizon, registry)
     obs = spec.obs_dim + 1  # the curriculum value some algorithms append to the observation
     players = [spec.protagonist_action_dim]
     if algorithm.capabilities.needs_adversary:
@@ -96,12 +95,10 @@ def replay_bytes(job: GroupJob) -> int:
 _specs: dict[str, Any] = {}
 
 
-def _spec(trial, horizon: int):
+def _spec(trial, horizon: int, registry):
     key = trial.environment.model_dump_json() + f"/{horizon}"
     if key not in _specs:
-        from qarl_bench.registry import default_registry
-
-        component = default_registry().get("environment", trial.environment.component)
+        component = registry.get("environment", trial.environment.component)
         env = component.build(trial.environment, horizon)
         _specs[key] = env.spec
         env.close()

@@ -24,11 +24,14 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from qarl_bench.errors import UserError
+
+if TYPE_CHECKING:
+    from qarl_bench.registry import Registry
 
 KINDS = ("nominal", "adversary", "best_response")
 _NO_GL = ("", "disable", "disabled", "off", "false", "0")
@@ -157,9 +160,11 @@ def _write(path: Path, frames: list[np.ndarray], fps: int) -> Path:
 
 def film(run_dir: Path, out: Path, trial_ids: Sequence[str] | None = None, episodes: int = 1,
          kinds: Sequence[str] = ("nominal", "adversary"), width: int = 320, height: int = 240,
-         every: int = 2, max_frames: int | None = None, fmt: str = "gif") -> list[Video]:
+         every: int = 2, max_frames: int | None = None, fmt: str = "gif", *,
+         registry: Registry) -> list[Video]:
     """Film every finished trial of a run folder (or those named); writes ``out/*.{gif,mp4}`` and
-    ``out/videos.json``. ``every``: keep one frame in so many control steps."""
+    ``out/videos.json``. ``every``: keep one frame in so many control steps. ``registry``: where the
+    trials' environments and algorithms come from."""
     import mujoco
 
     from qarl_bench.run.evaluation import EvaluationConfig, episode_seeds
@@ -175,7 +180,7 @@ def film(run_dir: Path, out: Path, trial_ids: Sequence[str] | None = None, episo
     out.mkdir(parents=True, exist_ok=True)
     videos: list[Video] = []
     for members, film_ids in groups:
-        agent, make_env, _ = build_agent(members)
+        agent, make_env, _ = build_agent(members, registry=registry)
         agent.load_state_dict(_load(run_dir / "groups" / _group_id(members) / "checkpoint.pt")["agent"])
         cfg = EvaluationConfig.model_validate(members[0].evaluation)
         envs = [make_env() for _ in members]
@@ -259,9 +264,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--kinds", default="nominal,adversary")
     parser.add_argument("--max-frames", type=int, default=None)
     args = parser.parse_args(argv)
+    from qarl_bench.registry import build_registry
+
     try:
         film(args.run_dir, args.out, args.trial or None, args.episodes, args.kinds.split(","),
-             max_frames=args.max_frames, fmt=args.format)
+             max_frames=args.max_frames, fmt=args.format, registry=build_registry())
     except UserError as exc:
         print(f"qarl-bench: {exc}", file=sys.stderr)
         return 2

@@ -48,8 +48,7 @@ def group_of(run_dir: Path, trial_id: str, configs: dict[str, dict]) -> list[Tri
     return sorted((Trial.from_json(configs[t]) for t in mates), key=lambda t: t.seed)
 
 
-def verify(run_dir: Path, trial_id: str, iterations: int | None = None,
-           registry: Registry | None = None) -> Verdict:
+def verify(run_dir: Path, trial_id: str, iterations: int | None, registry: Registry) -> Verdict:
     run_dir = Path(run_dir)
     store = Store(run_dir / "results.sqlite", readonly=True)
     try:

@@ -19,7 +19,7 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ import numpy as np
 
 from qarl_bench.api import AgentContext, Budget, CurriculumContext
 from qarl_bench.errors import StorageError, is_storage_error
-from qarl_bench.registry import Registry, default_registry
+from qarl_bench.registry import Registry, build_registry
 from qarl_bench.run.rollout import run_episodes
 from qarl_bench.suite.plan import Trial, digest
 
@@ -43,8 +43,8 @@ class GroupJob:
     done_points: dict[str, set[tuple[str, int]]] = field(default_factory=dict)
     timeout: float | None = None  # seconds one attempt may run (executors stop it after that)
     max_retries: int = 2  # a worker that dies is replaced and the group retried this many times
-    # The driver's registry, for a group run in its process; a job sent to another process travels
-    # without it and that process builds its own from the same plugin sources.
+    # The registry of whoever made the job (the driver, verify), for a group run in its process; it
+    # does not pickle: a job sent to another process runs with that process's (``process_registry``).
     registry: Registry | None = field(default=None, repr=False, compare=False)
     stop_after: int | None = None  # train only this many iterations, store nothing (verify)
 
@@ -86,9 +86,16 @@ def _evaluation_module():
     return evaluation
 
 
-def build_agent(trials: list[Trial], threads: int = 1, registry: Registry | None = None):
+@cache
+def process_registry() -> Registry:
+    """The registry of a worker process, built once (while it waits for its first group, or at it)
+    from the same plugin sources as its driver's: a group sent from another process arrives without
+    the driver's registry and runs with this one."""
+    return build_registry()
+
+
+def build_agent(trials: list[Trial], threads: int = 1, *, registry: Registry):
     """The Agent of a group, its environment factory and the environment's spec."""
-    registry = registry or default_registry()
     first = trials[0]
     decl = first.environment
     env_component = registry.get("environment", decl.component)
@@ -265,7 +272,8 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
         import torch
 
         torch.set_num_threads(max(1, job.threads))
-        result = _train_and_evaluate(job, counted, log)
+        registry = job.registry if job.registry is not None else process_registry()
+        result = _train_and_evaluate(job, registry, counted, log)
     except StorageError as exc:
         result = GroupResult(False, str(exc), [{} for _ in job.trials], fatal=True)
     except CheckpointError as exc:
@@ -287,13 +295,13 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
     return result
 
 
-def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> GroupResult:
+def _train_and_evaluate(job: GroupJob, registry: Registry, emit: Emit, log: logging.Logger) -> GroupResult:
     trials = job.trials
     first = trials[0]
     k = len(trials)
     evaluation = _evaluation_module()
     cfg = evaluation.EvaluationConfig.model_validate(first.evaluation) if evaluation else None
-    agent, make_env, spec = build_agent(trials, job.threads, job.registry)
+    agent, make_env, spec = build_agent(trials, job.threads, registry=registry)
     _log_observation_std(first.environment, make_env, log)
     checkpoint = job.folder / "checkpoint.pt"
     iterations = first.budget["iterations"]
@@ -371,7 +379,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         rows = evaluation.evaluate(agent, make_env, first.environment, cfg, k, skip=skip,
                                    train_best_response=trainer,
                                    on_points=lambda n: planned.__setitem__(0, n),
-                                   threat_envs=threat_factories(trials, cfg, job.registry, log))
+                                   threat_envs=threat_factories(trials, cfg, registry, log))
         for done, (index, row) in enumerate(rows, start=1):
             emit(("eval", trials[index].id, row))
             evaluated[index].add((row.kind, row.point))
@@ -387,13 +395,12 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     return GroupResult(True, None, [{**c, **cost} for c in agent.counters()], rows=rows)
 
 
-def threat_factories(trials: list[Trial], cfg, registry: Registry | None = None,
+def threat_factories(trials: list[Trial], cfg, registry: Registry,
                      log: logging.Logger | None = None) -> list:
     """One environment factory per ``evaluation.threats`` entry: the group's environment with that
     entry's adversary (resolved at validate, so each is a whole declaration)."""
     from qarl_bench.suite.threats import threat_environment
 
-    registry = registry or default_registry()
     first = trials[0]
     decl = first.environment
     component = registry.get("environment", decl.component)

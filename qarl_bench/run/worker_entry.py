@@ -44,11 +44,10 @@ def serve(conn, driver: int, watched: bool = False) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # stop() ends it quietly, even when forked from a CLI
     if not watched:
         watch_parent(driver)
-    from qarl_bench.registry import default_registry
-    from qarl_bench.run.worker import run_group
+    from qarl_bench.run.worker import process_registry, run_group
 
     with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
-        default_registry()
+        process_registry()
     while True:
         try:
             job = conn.recv()

@@ -18,7 +18,7 @@ from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
 from qarl_bench.api import ActionAdversaryDecl, AdversaryDecl, ObservationAdversaryDecl, PerturbationDecl
-from qarl_bench.registry import Registry, default_registry
+from qarl_bench.registry import Registry, build_registry
 from qarl_bench.suite.schema import BudgetConfig, EnvironmentEntry, Suite
 
 SCHEMA_ID = "https://qarl-bench.invalid/suite.schema.json"
@@ -131,7 +131,7 @@ def render(registry: Registry) -> str:
 
 
 def main() -> None:
-    sys.stdout.write(render(default_registry()))
+    sys.stdout.write(render(build_registry()))
 
 
 if __name__ == "__main__":

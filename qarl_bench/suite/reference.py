@@ -15,7 +15,7 @@ from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
 from qarl_bench.api import ActionAdversaryDecl, AdversaryDecl, ObservationAdversaryDecl, PerturbationDecl
-from qarl_bench.registry import Registry, default_registry
+from qarl_bench.registry import Registry, build_registry
 from qarl_bench.suite.schema import (
     AlgorithmEntry,
     BestResponseConfig,
@@ -172,7 +172,7 @@ def environments(registry: Registry) -> list[str]:
 
 
 def main() -> None:
-    sys.stdout.write(render(default_registry()))
+    sys.stdout.write(render(build_registry()))
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from qarl_bench.api import (
     EnvironmentDecl,
 )
 from qarl_bench.errors import Problem, SuiteError, UserError, did_you_mean
-from qarl_bench.registry import Registry, default_registry, environment_target
+from qarl_bench.registry import Registry, build_registry, environment_target
 from qarl_bench.suite.checks import algorithm_problems
 from qarl_bench.suite.loader import Located, load_file
 from qarl_bench.suite.overrides import apply as apply_overrides
@@ -811,19 +811,21 @@ def _file_hash(file: str) -> str:
 def resolve_file(path: str | Path, profile: str | None = None,
                  registry: Registry | None = None, overrides: Sequence[str] = ()) -> Plan:
     """Load, validate and expand one profile of a suite file. Raises SuiteError listing every problem.
-    ``overrides``: ``KEY=VALUE`` texts applied after the profile (see ``qarl_bench.suite.overrides``)."""
-    return resolve_document(load_file(path), profile, registry or default_registry(), overrides)
+    ``overrides``: ``KEY=VALUE`` texts applied after the profile (see ``qarl_bench.suite.overrides``).
+    ``registry``: the components the suite names; a script's call without one builds it here, from
+    every plugin source (``build_registry``)."""
+    if registry is None:
+        registry = build_registry()
+    return resolve_document(load_file(path), profile, registry, overrides)
 
 
-def validate_file(path: str | Path, registry: Registry | None = None,
-                  overrides: Sequence[str] = ()) -> list[Plan]:
+def validate_file(path: str | Path, registry: Registry, overrides: Sequence[str] = ()) -> list[Plan]:
     """Every profile of a suite file (the default first), or a SuiteError with every problem of all.
 
     A problem of the suite without a profile is reported once; one that only a profile has says which
     (and is left out where an earlier profile already reported a problem at the same place).
     """
     doc = load_file(path)
-    registry = registry or default_registry()
     plans: list[Plan] = []
     problems: list[Problem] = []
     seen: set[tuple[str, int, int]] = set()

@@ -7,11 +7,11 @@ pass check_environment."""
 
 import pytest
 
-from qarl_bench.registry import default_registry
+from qarl_bench.registry import build_registry
 
 pytest_plugins = ["qarl_bench.testing"]
 
-REGISTRY = default_registry()
+REGISTRY = build_registry()
 ALGORITHMS = REGISTRY.names("algorithm")
 
 

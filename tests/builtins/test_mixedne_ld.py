@@ -9,7 +9,7 @@ import torch
 
 from qarl_bench.api import AgentContext, Budget
 from qarl_bench.builtins.mixedne_ld import MixedNEAgent, MixedNEParams
-from qarl_bench.registry import default_registry
+from qarl_bench.registry import build_registry
 from qarl_bench.sac.seeding import load_torch_states, torch_states
 from qarl_bench.sac.toy import PointMass
 
@@ -156,7 +156,7 @@ def test_a_seed_trains_the_same_alone_and_in_a_batch():
 
 
 def test_its_capabilities_need_no_force_adversary():
-    caps = default_registry().get("algorithm", "mixedne-ld").capabilities
+    caps = build_registry().get("algorithm", "mixedne-ld").capabilities
     assert not caps.needs_adversary and not caps.uses_curriculum
     assert caps.phases_per_iteration == 1 and caps.seed_batching
 

@@ -236,12 +236,14 @@ def test_batched_rollout_noise_independent_of_batch_mates():
 
 
 def test_figures_know_their_units_and_nominal_values():
+    from qarl_bench.builtins import adversaries, environments
     from qarl_bench.report.nominal import axis_label, nominal_values
+    from qarl_bench.testing import registry_of
 
     env = envs.load("cheetah-run", robustness=DYNAMICS)
     config = {"environment": env.decl.model_dump(mode="json")}
     env.close()
-    nominal = nominal_values(config)
+    nominal = nominal_values(config, registry_of(adversaries, environments))
     assert nominal["gravity"] == pytest.approx(9.81) and nominal["gravity_scale"] == 1.0
     assert nominal["thigh_gear"] is None  # bthigh 120, fthigh 90: no one nominal value to mark
     assert nominal["thigh_damping"] == 6.0 and nominal["obs_noise"] == nominal["act_noise"] == 0.0

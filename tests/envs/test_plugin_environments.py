@@ -154,7 +154,7 @@ def test_an_environment_without_validate_is_refused():
 
 
 def test_load_builds_a_local_plugins_task(tmp_path, monkeypatch):
-    from qarl_bench import envs, registry
+    from qarl_bench import envs
 
     folder = tmp_path / "plugins"
     folder.mkdir()
@@ -166,12 +166,8 @@ def test_load_builds_a_local_plugins_task(tmp_path, monkeypatch):
             registry.add_environment(EnvironmentComponent("finger-local", "finger", {FINGER!r}))
     """))
     monkeypatch.setenv("QARL_BENCH_PLUGINS", str(folder))
-    registry.default_registry.cache_clear()
-    try:
-        env = envs.load("finger-local", horizon=20)
-        assert env.spec.adversary_axes == ("spinner:ty",) and env.spec.horizon == 20
-        env.close()
-        with pytest.raises(UserError, match="unknown environment 'finger-locall'.*did you mean"):
-            envs.load("finger-locall")
-    finally:
-        registry.default_registry.cache_clear()
+    env = envs.load("finger-local", horizon=20)
+    assert env.spec.adversary_axes == ("spinner:ty",) and env.spec.horizon == 20
+    env.close()
+    with pytest.raises(UserError, match="unknown environment 'finger-locall'.*did you mean"):
+        envs.load("finger-locall")

@@ -150,7 +150,7 @@ def test_the_documented_plugin_kind_validates_builds_and_steps(tmp_path, monkeyp
     from pathlib import Path
 
     from qarl_bench.cli import main
-    from qarl_bench.registry import default_registry
+    from qarl_bench.registry import build_registry
     from qarl_bench.suite.resolve import resolve_file
 
     doc = (Path(__file__).parents[2] / "docs" / "threat-models.md").read_text()
@@ -159,26 +159,22 @@ def test_the_documented_plugin_kind_validates_builds_and_steps(tmp_path, monkeyp
     folder.mkdir()
     (folder / "delay_kind.py").write_text(code)
     monkeypatch.setenv("QARL_BENCH_PLUGINS", str(folder))
-    default_registry.cache_clear()
-    try:
-        suite = tmp_path / "s.yaml"
-        suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
-                         "adversary: {kind: delay, bound: 0.3}}\nalgorithms: [rarl]\n")
-        (trial, *_) = resolve_file(suite).trials
-        registry = default_registry()
-        env = registry.get("environment", trial.environment.component).build(trial.environment, 20)
-        assert env.spec.adversary_kind == "delay" and env.spec.adversary_bounds == (0.3,)
-        env.reset(1)
-        env.step(np.ones(1), np.ones(1))
-        assert np.array_equal(env.threat.last, np.ones(1))
-        suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
-                         "adversary: {kind: delay, bound: fast}}\nalgorithms: [rarl]\n")
-        assert main(["validate", str(suite)]) == 2
-        err = capsys.readouterr().err
-        assert f"{suite}:3:" in err and "bound" in err and len(err.strip().splitlines()) == 1
-        suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
-                         "adversary: {kind: dealy}}\nalgorithms: [rarl]\n")
-        assert main(["validate", str(suite)]) == 2
-        assert "did you mean 'delay'" in capsys.readouterr().err
-    finally:
-        default_registry.cache_clear()
+    suite = tmp_path / "s.yaml"
+    suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
+                     "adversary: {kind: delay, bound: 0.3}}\nalgorithms: [rarl]\n")
+    (trial, *_) = resolve_file(suite).trials
+    registry = build_registry()
+    env = registry.get("environment", trial.environment.component).build(trial.environment, 20)
+    assert env.spec.adversary_kind == "delay" and env.spec.adversary_bounds == (0.3,)
+    env.reset(1)
+    env.step(np.ones(1), np.ones(1))
+    assert np.array_equal(env.threat.last, np.ones(1))
+    suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
+                     "adversary: {kind: delay, bound: fast}}\nalgorithms: [rarl]\n")
+    assert main(["validate", str(suite)]) == 2
+    err = capsys.readouterr().err
+    assert f"{suite}:3:" in err and "bound" in err and len(err.strip().splitlines()) == 1
+    suite.write_text("name: s\nenvironments:\n  - {preset: cartpole-swingup, id: cp, "
+                     "adversary: {kind: dealy}}\nalgorithms: [rarl]\n")
+    assert main(["validate", str(suite)]) == 2
+    assert "did you mean 'delay'" in capsys.readouterr().err

@@ -137,10 +137,9 @@ def make_store():
 
 @pytest.fixture(scope="session")
 def registry():
-    from qarl_bench.builtins import metrics, reporters
-    from qarl_bench.registry import Registry
+    """The built-ins a report uses: metrics, reporters, and the environments its figures and tables
+    read the stored trials' models from (no installed or local plugin)."""
+    from qarl_bench.builtins import adversaries, environments, metrics, reporters
+    from qarl_bench.testing import registry_of
 
-    reg = Registry()
-    metrics.register_metrics(registry=reg.registrar("tests"))
-    reporters.register_reporters(registry=reg.registrar("tests"))
-    return reg
+    return registry_of(adversaries, environments, metrics, reporters)

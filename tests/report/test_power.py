@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
+from qarl_bench.registry import Registry
 from qarl_bench.report import ReportConfig
 from qarl_bench.report import aggregate as agg
 from qarl_bench.report.context import ReportContext
@@ -56,7 +57,7 @@ def _ctx(curve_slope: float):
                            for it in range(9)]
     manifest = {"suite_file": "nowhere.yaml", "profile": "repro"}
     data = ReportData([("run", {"manifest": manifest})], trials, evaluations, curves)
-    return ReportContext(data, ReportConfig(), None, {})
+    return ReportContext(data, ReportConfig(), None, {}, registry=Registry())  # the suite is not here
 
 
 def test_the_section_prices_or_says_why_not_and_reads_the_curves():

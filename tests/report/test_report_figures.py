@@ -35,7 +35,7 @@ def figures(tmp_path_factory, registry):
     db.close()
     metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
     ctx = ReportContext(load([run]), ReportConfig(bootstrap=50), run, metrics,
-                        build_figures=all_figures)
+                        build_figures=all_figures, registry=registry)
     return ctx.figures
 
 
@@ -118,7 +118,7 @@ def test_grid_panels_wrap_to_stay_legible(figures, tmp_path, registry, make_stor
         conftest.ALGORITHMS = original
     metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
     ctx = ReportContext(load([run]), ReportConfig(bootstrap=20), run, metrics,
-                        build_figures=all_figures)
+                        build_figures=all_figures, registry=registry)
     six = ctx.figures["grids"][0]
     rows = {round(ax.get_position().y0, 3) for ax in _plot_axes(six)}
     assert len(_plot_axes(six)) == 6 and len(rows) == 2

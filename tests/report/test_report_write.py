@@ -202,7 +202,7 @@ def test_no_reference_no_comparison(tmp_path, run_dir, registry):
     assert "'ppo' has no finished trial" in md
     assert "**Probability of improvement over" not in md and "**Scores normalised" not in md
     metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
-    ctx = ReportContext(load([run_dir], reference="ppo"), cfg, tmp_path, metrics)
+    ctx = ReportContext(load([run_dir], reference="ppo"), cfg, tmp_path, metrics, registry=registry)
     assert aggregate_plot(ctx) == []
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 
+from qarl_bench.registry import Registry
 from qarl_bench.report import ReportConfig
 from qarl_bench.report.context import ReportContext
 from qarl_bench.report.data import EvalRecord, ReportData, TrialRecord
@@ -33,7 +34,8 @@ def context(nominal: dict[str, list[float]], profile="repro", paper_tasks=16, co
     manifest = {"profile": profile, "profile_budgets": {
         "paper": {"seeds": 5, "budget": PAPER, "tasks": paper_tasks}}}
     data = ReportData([("run", {"manifest": manifest})], trials, evaluations, {})
-    return ReportContext(data, ReportConfig(bootstrap=200, confidence=confidence), None, {})
+    return ReportContext(data, ReportConfig(bootstrap=200, confidence=confidence), None, {},
+                         registry=Registry())
 
 
 def nominal_claim(ctx, text="QARL above SAC in nominal performance"):
@@ -101,7 +103,7 @@ def test_the_committed_repro_run_reads_as_the_readme_says(tmp_path):
     committed = Path(__file__).resolve().parents[2] / "reports" / "mujoco-repro"
     rebuild(committed, tmp_path / "mujoco-repro")
     data = load([tmp_path / "mujoco-repro"])
-    ctx = ReportContext(data, ReportConfig(normalise="same-measure"), None, {})
+    ctx = ReportContext(data, ReportConfig(normalise="same-measure"), None, {}, registry=Registry())
     found = verdicts(ctx)
     assert claim_summary(found) == [
         "QARL above SAC in nominal performance (+4.2% over 15 tasks): not reproduced at this budget.",

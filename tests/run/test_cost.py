@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from qarl_bench.registry import build_registry
 from qarl_bench.run import cost, progress
 from qarl_bench.suite.resolve import resolve_file
 
@@ -82,17 +83,18 @@ def by_hand(trial, k: int = 1) -> float:
 
 
 def test_estimate_follows_the_formula_and_charges_each_group_at_its_width(tmp_path, cache):
-    plan = resolve_file(suite_file(tmp_path))
+    registry = build_registry()
+    plan = resolve_file(suite_file(tmp_path), registry=registry)
     write_cache(cache, fake_calibration(plan))
     cal = cost.calibration(plan.trials, measure=False)
     assert cal is not None
     alone = sum(by_hand(t) for t in plan.trials)
-    one = cost.estimate(plan, jobs=1, cal=cal, seed_batch=1)
+    one = cost.estimate(plan, jobs=1, cal=cal, seed_batch=1, registry=registry)
     assert one.cpu_s == pytest.approx(alone) and one.wall_s == pytest.approx(alone)
     assert len(one.group_s) == 6  # two configurations x three seeds, one process each
-    many = cost.estimate(plan, jobs=6, cal=cal, seed_batch=1)
+    many = cost.estimate(plan, jobs=6, cal=cal, seed_batch=1, registry=registry)
     assert many.wall_s == pytest.approx(max(by_hand(t) for t in plan.trials))
-    batched = cost.estimate(plan, jobs=2, cal=cal, seed_batch=3)
+    batched = cost.estimate(plan, jobs=2, cal=cal, seed_batch=3, registry=registry)
     assert len(batched.group_s) == 2
     assert batched.cpu_s == pytest.approx(sum(by_hand(t, 3) for t in plan.trials))
     assert batched.cpu_s < alone
@@ -234,11 +236,12 @@ def _cli(tmp_path, *args, cache: Path):
 
 def test_plan_prints_cpu_hours_and_the_wall_time_for_jobs(tmp_path, cache):
     path = suite_file(tmp_path)
-    plan = resolve_file(path)
+    registry = build_registry()
+    plan = resolve_file(path, registry=registry)
     write_cache(cache, fake_calibration(plan))
     proc = _cli(tmp_path, "plan", str(path), "--jobs", "6", "--seed-batch", "1", cache=cache)
     assert proc.returncode == 0, proc.stderr
-    expected = cost.estimate(plan, 6, cost.calibration(plan.trials, measure=False), 1)
+    expected = cost.estimate(plan, 6, cost.calibration(plan.trials, measure=False), 1, registry)
     line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("estimated cost"))
     assert f"{cost.hours(expected.cpu_s)} CPU-hours" in line
     assert f"wall time {cost.duration(expected.wall_s)} with --jobs 6" in line
@@ -281,10 +284,11 @@ def test_a_resumed_group_counts_only_the_work_done_in_this_run(monkeypatch):
 
 def test_the_run_guard_says_the_figure_plan_prints(tmp_path, cache):
     path = suite_file(tmp_path, iterations=10**5)
-    plan = resolve_file(path)
+    registry = build_registry()
+    plan = resolve_file(path, registry=registry)
     write_cache(cache, fake_calibration(plan))
     cal = cost.calibration(plan.trials, measure=False)
-    expected = cost.estimate(plan, 2, cal, None)
+    expected = cost.estimate(plan, 2, cal, None, registry)
     assert expected.cpu_s > 24 * 3600  # above the guard's threshold
     planned = _cli(tmp_path, "plan", str(path), "--jobs", "2", cache=cache)
     assert f"estimated cost on this host: {cost.hours(expected.cpu_s)} CPU-hours" in planned.stdout

@@ -24,8 +24,8 @@ from pathlib import Path
 import pytest
 
 from qarl_bench import cli
-from qarl_bench.registry import default_registry
 from qarl_bench.run import executor
+from qarl_bench.run.worker import process_registry
 
 PLUGINS = Path(__file__).parent / "plugins"
 INJECTIONS = 21
@@ -173,12 +173,13 @@ def until(condition, driver: Driver, timeout: float = 900, every: float = 0.02) 
 
 @pytest.fixture
 def warm_registry(monkeypatch):
-    """The test plugins' registry, built here once so that every forked driver and worker has it."""
+    """The test plugins' registry, built here once so that every forked driver (``cli.main`` builds
+    its own from the modules imported here) and worker (it inherits this one) has it at once."""
     monkeypatch.setenv("QARL_BENCH_PLUGINS", str(PLUGINS))
-    default_registry.cache_clear()
-    default_registry()
+    process_registry.cache_clear()
+    process_registry()
     yield
-    default_registry.cache_clear()
+    process_registry.cache_clear()
     for driver in Driver.started:  # its workers follow it within a second
         if driver.poll() is None:
             os.kill(driver.pid, signal.SIGKILL)

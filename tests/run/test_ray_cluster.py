@@ -396,6 +396,7 @@ def test_a_worker_that_cannot_see_the_run_folder_fails_at_once(tmp_path):
 def test_each_group_asks_for_what_it_uses(tmp_path):
     import dataclasses
 
+    from qarl_bench.registry import build_registry
     from qarl_bench.run.ray_executor import RayOptions, group_memory, group_resources, replay_bytes
     from qarl_bench.run.worker import GroupJob
     from qarl_bench.suite.resolve import resolve_file
@@ -408,15 +409,17 @@ def test_each_group_asks_for_what_it_uses(tmp_path):
         environments: [cheetah-run]
         algorithms: [qarl]
     """))
-    pick = resolve_file(paper).trials
-    job = GroupJob(pick, tmp_path)
+    registry = build_registry()
+    pick = resolve_file(paper, registry=registry).trials
+    job = GroupJob(pick, tmp_path, registry=registry)  # as the driver makes it
     # cheetah-run: 17 observations (+1 curriculum value), 6 protagonist and 6 adversary actions;
     # 500,000 transitions per player and seed at the paper's budget
     assert replay_bytes(job) == 5 * 500_000 * 4 * ((2 * 18 + 6 + 3) + (2 * 18 + 6 + 3))
     res = group_resources(job, RayOptions())
     assert res["num_cpus"] == 1 and res["num_gpus"] == 0 and res["max_retries"] == 2
     assert res["memory"] == group_memory(job) > 2 * replay_bytes(job)
-    cuda = GroupJob([dataclasses.replace(t, device="cuda") for t in pick], tmp_path, threads=4)
+    cuda = GroupJob([dataclasses.replace(t, device="cuda") for t in pick], tmp_path, threads=4,
+                    registry=registry)
     assert group_resources(cuda, RayOptions())["num_gpus"] == 1
     assert group_resources(cuda, RayOptions())["num_cpus"] == 4
     cuda.max_retries = 5  # the run's --max-retries

@@ -47,12 +47,14 @@ def _actions(agent, obs: np.ndarray) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("algorithm", sorted(ALGORITHMS))
 def test_a_seed_trains_alike_alone_and_batched(tmp_path, algorithm):
+    from qarl_bench.registry import build_registry
     from qarl_bench.run.worker import build_agent
 
     torch.set_num_threads(1)
     trials = _trials(tmp_path, algorithm)
-    batched, _, spec = build_agent(trials)
-    alone, _, _ = build_agent(trials[-1:])
+    registry = build_registry()
+    batched, _, spec = build_agent(trials, registry=registry)
+    alone, _, _ = build_agent(trials[-1:], registry=registry)
     obs = np.random.default_rng(0).normal(size=(3, spec.obs_dim))
     for iteration in range(3):
         many, one = batched.train_iteration(iteration), alone.train_iteration(iteration)

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from qarl_bench.cli import main
 from qarl_bench.errors import SuiteError, UserError
-from qarl_bench.registry import default_registry
+from qarl_bench.registry import build_registry
 from qarl_bench.suite.loader import MAX_BYTES, load_file, load_text
 from qarl_bench.suite.resolve import resolve_document
 
@@ -142,7 +142,7 @@ def _check(text: str) -> None:
         doc = load_text(text, "<fuzz>")
         profiles = doc.data.get("profiles")
         for profile in [None, *(profiles if isinstance(profiles, dict) else [])]:
-            resolve_document(doc, profile if isinstance(profile, str) else None, default_registry())
+            resolve_document(doc, profile if isinstance(profile, str) else None, build_registry())
     except SuiteError as exc:
         assert exc.problems
         for p in exc.problems:

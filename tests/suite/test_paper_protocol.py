@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from qarl_bench.api import PerturbationDecl
-from qarl_bench.registry import default_registry
+from qarl_bench.registry import build_registry
 from qarl_bench.report import ReportConfig
 from qarl_bench.run.evaluation import EvaluationConfig
 from qarl_bench.suite.resolve import resolve_file
@@ -73,7 +73,7 @@ def schema_default(parts: list[str]) -> Any:
     elif head == "robustness":
         model = PerturbationDecl
     else:
-        registry = default_registry()
+        registry = build_registry()
         component = registry.find("algorithm", head) or registry.find("curriculum", head)
         assert component is not None, f"no algorithm or curriculum {head!r}"
         model = component.params
@@ -100,10 +100,10 @@ def resolved(plan, parts: list[str], envs: list[str] | None) -> list[Any]:
             else:
                 out.append(getattr(decls[name], field) if name in decls else ABSENT)
         elif trial.algorithm == head:
-            params = default_registry().get("algorithm", head).params.model_validate(trial.params)
+            params = build_registry().get("algorithm", head).params.model_validate(trial.params)
             out.append(getattr(params, field))
         elif trial.curriculum == head:
-            params = default_registry().get("curriculum", head).params.model_validate(
+            params = build_registry().get("curriculum", head).params.model_validate(
                 trial.curriculum_params)
             out.append(getattr(params, field))
     return out

@@ -4,7 +4,7 @@ removes the adversary."""
 
 import textwrap
 
-from qarl_bench.registry import default_registry
+from qarl_bench.registry import build_registry
 from qarl_bench.run.evaluation import EvaluationConfig, grid_parameters
 from qarl_bench.suite.reference import environments
 from qarl_bench.suite.resolve import resolve_file
@@ -52,7 +52,7 @@ def test_adversary_false_removes_it(tmp_path):
 
 
 def test_reference_lists_preset_parameters():
-    rows = "\n".join(environments(default_registry()))
+    rows = "\n".join(environments(build_registry()))
     assert "| `cheetah-run` |" in rows
     line = next(l for l in rows.splitlines() if l.startswith("| `cheetah-run` |"))
     assert "torso, bfoot, ffoot (x, z); bound 1" in line
