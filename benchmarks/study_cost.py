@@ -19,7 +19,7 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-from qarl_bench.registry import default_registry  # noqa: E402
+from qarl_bench.registry import build_registry  # noqa: E402
 from qarl_bench.run import cost  # noqa: E402
 from qarl_bench.run.batching import _by_batch  # noqa: E402
 from qarl_bench.suite.resolve import resolve_file  # noqa: E402
@@ -34,7 +34,7 @@ def main() -> int:
     ap.add_argument("--profile", default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    registry = default_registry()
+    registry = build_registry()
     plan = resolve_file(args.suite, args.profile, registry=registry)
     cal = cost.calibration(plan.trials, log=lambda line: print(line, file=sys.stderr))
     out: dict = {"suite": args.suite, "profile": args.profile or "default", "trials": len(plan.trials),

@@ -14,7 +14,7 @@ import numpy as np
 
 from qarl_bench.api import EnvironmentComponent, EnvironmentDecl, EnvSpec, TwoPlayerEnv
 from qarl_bench.errors import UserError, did_you_mean
-from qarl_bench.registry import HOOK_ORDER, EnvironmentTarget, Registry, default_registry, environment_target
+from qarl_bench.registry import HOOK_ORDER, EnvironmentTarget, Registry, build_registry, environment_target
 
 
 def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
@@ -42,10 +42,15 @@ def registry_of(*plugins: Any, builtins: bool = False) -> Registry:
     registry = Registry()
     for hook in HOOK_ORDER:
         for impl in getattr(pm.hook, hook).get_hookimpls():
-            registry._source = getattr(impl.plugin, "__name__", impl.plugin_name)
-            impl.function(registry=registry)
-    registry._source = "<host>"
+            impl.function(registry=registry.registrar(getattr(impl.plugin, "__name__", impl.plugin_name)))
     return registry
+
+
+@cache
+def installed_registry() -> Registry:
+    """Every source's components (``build_registry``: the built-ins, installed and local plugins),
+    loaded once per test process: where a check looks up what the registry it was given lacks."""
+    return build_registry()
 
 
 @cache
@@ -70,7 +75,7 @@ def _target(name: str, view: Registry) -> tuple[EnvironmentComponent, Environmen
     when ``view`` lacks what is needed."""
     component = view.find("environment", name)
     if component is None:
-        component = default_registry().find("environment", name)
+        component = installed_registry().find("environment", name)
     if component is None:
         known = view.names("environment")
         raise UserError(f"unknown environment {name!r}{did_you_mean(name, known)}: a plugin's "
@@ -79,7 +84,7 @@ def _target(name: str, view: Registry) -> tuple[EnvironmentComponent, Environmen
     try:
         return component, environment_target(view, component)
     except UserError:  # its backend comes from an installed or local plugin
-        return component, environment_target(view, component, fallback=default_registry())
+        return component, environment_target(view, component, fallback=installed_registry())
 
 
 def _resolve(task: str, registry: Registry | None,
@@ -154,8 +159,7 @@ def _suite_problems(component: EnvironmentComponent, view: Registry, entry: str)
 
     registry = registry_of(builtins=True)
     if registry.find("environment", component.name) is None:
-        registry._source = "<check_environment>"
-        registry.add_environment(component)
+        registry.add("environment", component, "<check_environment>")
     for name, entry_ in view._entries["environment"].items():  # a backend from another plugin
         registry._entries["environment"].setdefault(name, entry_)
     text = f"name: check\nseeds: 1\nenvironments:\n{entry}algorithms: [random]\n"
@@ -203,8 +207,7 @@ def check_environment(component: EnvironmentComponent, registry: Registry | None
         "build=None needs defaults['component'] naming the backend that builds it"
     view = _environments(registry)
     view._entries["environment"].pop(component.name, None)
-    view._source = "<check_environment>"
-    view.add_environment(component)
+    view.add("environment", component, "<check_environment>")
     decl, target = _resolve(component.name, view, overrides)
     assert callable(target.builder.build), f"{target.component!r} has no build"
     problems = target.validate(decl) if target.validate else []

@@ -145,30 +145,24 @@ def test_broken_plugins_are_reported_by_every_command_and_block_only_their_users
                                                                                  capsys):
     import json
 
-    from qarl_bench import registry as registry_module
-
     local_plugins(tmp_path, monkeypatch, broken="raise ImportError('needs a missing library')\n")
-    registry_module.default_registry.cache_clear()
-    try:
-        assert main(["plugins", "--json"]) == 0
-        listing = json.loads(capsys.readouterr().out)
-        (broken,) = listing["broken"]
-        assert broken["error"] == "ImportError" and broken["location"].endswith("broken.py:1")
-        assert any(c["kind"] == "algorithm" and c["name"] == "sac" for c in listing["components"])
-        assert main(["plugins"]) == 0
-        assert "broken and skipped: ImportError: needs a missing library" in capsys.readouterr().err
-        suite = tmp_path / "s.yaml"
-        suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\nalgorithms: [sac]\n")
-        assert main(["validate", str(suite)]) == 0
-        assert "warning: plugin" in capsys.readouterr().err
-        suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\n"
-                         "algorithms: [dr-sac]\n")
-        assert main(["validate", str(suite)]) == 2
-        err = capsys.readouterr().err
-        assert f"{suite}:4:14: unknown algorithm 'dr-sac'" in err
-        assert "ImportError: needs a missing library" in err.splitlines()[-1]
-    finally:
-        registry_module.default_registry.cache_clear()
+    assert main(["plugins", "--json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    (broken,) = listing["broken"]
+    assert broken["error"] == "ImportError" and broken["location"].endswith("broken.py:1")
+    assert any(c["kind"] == "algorithm" and c["name"] == "sac" for c in listing["components"])
+    assert main(["plugins"]) == 0
+    assert "broken and skipped: ImportError: needs a missing library" in capsys.readouterr().err
+    suite = tmp_path / "s.yaml"
+    suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\nalgorithms: [sac]\n")
+    assert main(["validate", str(suite)]) == 0
+    assert "warning: plugin" in capsys.readouterr().err
+    suite.write_text("name: s\nseeds: 1\nenvironments: [cartpole-swingup]\n"
+                     "algorithms: [dr-sac]\n")
+    assert main(["validate", str(suite)]) == 2
+    err = capsys.readouterr().err
+    assert f"{suite}:4:14: unknown algorithm 'dr-sac'" in err
+    assert "ImportError: needs a missing library" in err.splitlines()[-1]
 
 
 def test_plugins_command_lists_kind_name_source(capsys):
@@ -245,3 +239,80 @@ def test_a_bad_build_reference_breaks_its_plugin_with_a_located_line(tmp_path, m
         "algorithm 't-bad': build reference 't_lazy_agent.Agent' is not 'module:attribute' "
         "(e.g. 'my_plugin.agent:MyAgent')")
     assert registry.find("algorithm", "t-lazy") is None and registry.find("algorithm", "t-bad") is None
+
+
+def test_a_hook_receives_an_add_only_registrar(tmp_path, monkeypatch):
+    """A hook adds; reading or removing is the host's: a hook that tries is skipped with why."""
+    local_plugins(tmp_path, monkeypatch, reader=textwrap.dedent('''
+        from qarl_bench.hookspecs import hookimpl
+
+        @hookimpl
+        def register_algorithms(registry):
+            registry.get("algorithm", "sac")
+    '''), typo=textwrap.dedent('''
+        from qarl_bench.hookspecs import hookimpl
+
+        @hookimpl
+        def register_metrics(registry):
+            registry.add_metrics(None)
+    '''), every=EVERY_HOOK)
+    registry = build_registry()
+    broken = {Path(b.source).name: b for b in registry.broken}
+    assert sorted(broken) == ["reader.py", "typo.py"]
+    assert broken["reader.py"].error == "AttributeError"
+    assert "only adds components" in broken["reader.py"].message
+    assert "'get' is not one of them" in broken["reader.py"].message
+    assert broken["reader.py"].location.endswith("reader.py:6")
+    assert "did you mean 'add_metric'" in broken["typo.py"].message
+    assert registry.find("algorithm", "t-algo") is not None  # the well-behaved plugin still loads
+
+
+def test_the_registrar_has_exactly_the_add_methods_the_hooks_document():
+    from qarl_bench.registry import ADD_METHODS, Registrar, Registry
+
+    public = sorted(n for n in vars(Registrar) if not n.startswith("_"))
+    assert public == sorted(ADD_METHODS)
+    documented = sorted({m for fn in HOOKS for m in ADD_METHODS if m in getattr(hookspecs, fn).__doc__})
+    assert documented == sorted(ADD_METHODS)
+    registrar = Registry().registrar("tests")
+    for name in ("get", "find", "names", "entries", "broken", "_entries"):
+        try:
+            getattr(registrar, name)
+        except AttributeError as exc:
+            assert "only adds components" in str(exc)
+        else:
+            raise AssertionError(f"the registrar gives away {name!r}")
+
+
+TINY = """\
+name: s
+seeds: 1
+budget: {iterations: 1, episodes_per_phase: 1, horizon: 10, checkpoint_every: 1}
+environments: [cartpole-swingup]
+algorithms: [random]
+evaluation: {episodes: 1, sweeps: false, grid: false, curve_episodes: 1}
+"""
+
+
+def test_a_command_builds_one_registry_and_hands_it_down(tmp_path, monkeypatch, capsys):
+    """validate, run (inline: the group trains in this process) and report: one Registry each, the
+    one cli.main builds; nothing below it builds or keeps another."""
+    from qarl_bench import registry as registry_module
+
+    made = []
+    real_init = registry_module.Registry.__init__
+
+    def counted(self):
+        made.append(self)
+        real_init(self)
+
+    monkeypatch.setattr(registry_module.Registry, "__init__", counted)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.yaml").write_text(TINY)
+    for argv in (["validate", "s.yaml"],
+                 ["run", "s.yaml", "--executor", "inline", "--plain", "--out", "run"],
+                 ["report", "run", "--out", "report", "--formats", "csv,markdown"]):
+        made.clear()
+        assert main(argv) == 0, capsys.readouterr().err
+        assert len(made) == 1, f"{argv[0]} built {len(made)} registries"
+    assert (tmp_path / "report" / "results.csv").is_file()

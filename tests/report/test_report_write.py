@@ -202,7 +202,7 @@ def test_no_reference_no_comparison(tmp_path, run_dir, registry):
     assert "'ppo' has no finished trial" in md
     assert "**Probability of improvement over" not in md and "**Scores normalised" not in md
     metrics = {n: registry.get("metric", n) for n in registry.names("metric")}
-    ctx = ReportContext(load([run_dir], reference="ppo"), cfg, tmp_path, metrics)
+    ctx = ReportContext(load([run_dir], reference="ppo"), cfg, tmp_path, metrics, registry=registry)
     assert aggregate_plot(ctx) == []
 
 
@@ -294,9 +294,9 @@ def test_a_metric_over_returns_gets_every_nominal_episode(tmp_path, run_dir):
         return float(np.sort(returns, axis=None)[0])
 
     reg = Registry()
-    metrics.register_metrics(registry=reg)
-    reporters.register_reporters(registry=reg)
-    reg.add_metric(MetricComponent("worst-episode", "the worst episode", worst, over="returns"))
+    metrics.register_metrics(registry=reg.registrar("tests"))
+    reporters.register_reporters(registry=reg.registrar("tests"))
+    reg.add("metric", MetricComponent("worst-episode", "the worst episode", worst, over="returns"))
     write_report([run_dir], tmp_path / "out", ReportConfig(bootstrap=50, formats=("markdown",)),
                  registry=reg)
     md = (tmp_path / "out" / "index.md").read_text()
