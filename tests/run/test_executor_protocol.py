@@ -68,7 +68,7 @@ def test_the_documented_executor_stores_what_inline_stores(tmp_path):
     from qarl_bench.registry import build_registry
 
     registry = build_registry()
-    documented_executor().register_executors(registry)
+    documented_executor().register_executors(registry.registrar("docs/plugins.md"))
     plan = resolve_file(suite(tmp_path, iterations=2, horizon=30, seeds=2), registry=registry)
     ours, inline = tmp_path / "sequential", tmp_path / "inline"
     summary = run_plan(plan, ours, executor="sequential", live=False, registry=registry)
@@ -99,7 +99,7 @@ def test_an_executor_of_the_older_two_argument_contract_still_runs(tmp_path):
             pass
 
     registry = build_registry()
-    registry.add_executor(api.ExecutorComponent("two-arguments", "a test executor", TwoArguments))
+    registry.add("executor", api.ExecutorComponent("two-arguments", "a test executor", TwoArguments))
     plan = resolve_file(suite(tmp_path, iterations=2, horizon=30, seeds=1), registry=registry)
     run = tmp_path / "run"
     assert run_plan(plan, run, executor="two-arguments", live=False, registry=registry).done == 1
