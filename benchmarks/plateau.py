@@ -63,7 +63,8 @@ def _agent(name: str, task: str, seeds, iterations: int, episodes: int, horizon:
 
 
 def _curve_seeds(k: int, n: int, iteration: int) -> np.ndarray:
-    from qarl_bench.run.evaluation import EvaluationConfig, episode_seeds
+    from qarl_bench.run.evaluation import episode_seeds
+    from qarl_bench.suite.schema import EvaluationConfig
 
     return np.tile(episode_seeds(EvaluationConfig(), "curve", iteration, n), (k, 1))
 
@@ -151,8 +152,8 @@ def run_curves(args) -> None:
 # --- timing --------------------------------------------------------------------------------------
 def run_timing(args) -> None:
     from qarl_bench.run.best_response import train_best_response
-    from qarl_bench.run.evaluation import BestResponseConfig
     from qarl_bench.run.rollout import run_episodes
+    from qarl_bench.suite.schema import BestResponseConfig
 
     k = len(args.seeds)
     out: dict = {"task": args.task, "seeds": k, "training": {}, "evaluation": {}}

@@ -2,7 +2,7 @@
 
 from typing import Any
 
-from qarl_bench.report.config import ReportConfig
+from qarl_bench.suite.schema import ReportConfig
 
 __all__ = ["ReportConfig", "write_report"]
 

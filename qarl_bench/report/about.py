@@ -69,7 +69,7 @@ def _budget_line(ctx: ReportContext) -> str:
 
 
 def _evaluation_line(ctx: ReportContext) -> str:
-    from qarl_bench.run.evaluation import EvaluationConfig
+    from qarl_bench.suite.schema import EvaluationConfig
 
     stored = _common([t.config.get("evaluation") for t in ctx.data.trials
                       if isinstance(t.config.get("evaluation"), dict)])
@@ -189,7 +189,7 @@ def _paper_entry(manifest: dict[str, Any], key: str) -> Any:
 def _evaluation_gap(ctx: ReportContext, manifest: dict[str, Any], trials: list) -> str:
     """' Its evaluation is reduced too: 3 episodes per point against 20, 5-point sweeps against
     11.' where the run evaluates less than the paper profile ('' where not, or not known)."""
-    from qarl_bench.run.evaluation import EvaluationConfig
+    from qarl_bench.suite.schema import EvaluationConfig
 
     parts = []
     stored = _common([t.config.get("evaluation") for t in trials

@@ -17,8 +17,8 @@ import numpy as np
 
 from qarl_bench.api import MetricComponent
 from qarl_bench.report import aggregate
-from qarl_bench.report.config import ReportConfig
 from qarl_bench.report.data import ReportData
+from qarl_bench.suite.schema import ReportConfig
 
 
 @dataclass(frozen=True)

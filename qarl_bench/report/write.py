@@ -12,11 +12,11 @@ from pydantic import ValidationError
 
 from qarl_bench.errors import UserError, did_you_mean
 from qarl_bench.report.check import report_problems
-from qarl_bench.report.config import ReportConfig
 from qarl_bench.report.context import ReportContext
 from qarl_bench.report.data import _run_name, load
 from qarl_bench.report.document import sections
 from qarl_bench.report.figures import all_figures
+from qarl_bench.suite.schema import ReportConfig
 
 
 def _config(config: ReportConfig | dict[str, Any] | None, runs,

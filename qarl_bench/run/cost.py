@@ -323,7 +323,7 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child between 
 def _measure_in_subprocess(trials: list[Trial], networks: bool) -> dict[str, Any]:
     request = {"networks": networks, "parent": os.getpid(),
                "environments": {env_key(t): {"decl": t.environment.model_dump(mode="json"),
-                                             "horizon": t.environment.horizon or t.budget["horizon"]}
+                                             "horizon": t.horizon}
                                 for t in trials}}
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MUJOCO_GL": "disable"}
     proc = subprocess.run([sys.executable, "-m", "qarl_bench.run.cost"], input=json.dumps(request),
@@ -453,11 +453,8 @@ def _players(trial: Trial, registry=None) -> int:
 
 def curve_env_steps(trial: Trial, registry=None) -> int:
     """Learning-curve episodes after every iteration: nominal, and against the adversary if any."""
-    from qarl_bench.suite.schema import EvaluationConfig
-
-    cfg = EvaluationConfig.model_validate(trial.evaluation)
-    horizon = trial.environment.horizon or trial.budget["horizon"]
-    return trial.budget["iterations"] * cfg.curve_episodes * horizon * _players(trial, registry)
+    return (trial.budget.iterations * trial.evaluation.curve_episodes * trial.horizon
+            * _players(trial, registry))
 
 
 def _networks_of(trial: Trial, registry) -> tuple[tuple[int, ...], int]:

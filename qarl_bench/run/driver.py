@@ -133,7 +133,7 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
                     registry=None, calibration=None, executor_options=None):
     store.set_meta("suite", plan.suite)
     store.set_meta("profile", plan.profile)
-    store.set_meta("report", plan.trials[0].report)
+    store.set_meta("report", plan.trials[0].report.model_dump(mode="json"))
     store.set_meta("plan_trials", [t.id for t in plan.trials])
     store.add_trials(plan.trials)
     store.reset_interrupted()
@@ -184,7 +184,7 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
         seeds = ",".join(str(t.seed) for t in job.trials)
         cost = None if calibration is None else group_parts(job.trials, calibration, registry)
         progress.add_group(job.id, f"{first.env_id} {first.algorithm_label} seeds {seeds}",
-                           first.budget["iterations"], cost)
+                           first.budget.iterations, cost)
 
     by_id = {t.id: t for t in plan.trials}
     by_group = {job.id: job for job in jobs_list}

@@ -15,22 +15,15 @@ import numpy as np
 
 from qarl_bench.api import Agent, EnvFactory, EnvironmentDecl, Policy, TwoPlayerEnv
 from qarl_bench.run.rollout import run_episodes
-from qarl_bench.suite.points import (
-    Point,
-    count_points,
-    env_steps,
-    grid_parameters,
-    plan_points,
-    threat_best_response,
-)
+from qarl_bench.suite.points import Point, plan_points, threat_best_response
 from qarl_bench.suite.schema import BestResponseConfig, EvaluationConfig
 from qarl_bench.suite.threats import threat_label
 
-# The block's model and its points live in qarl_bench.suite (validate needs them); still importable here.
+# The block's model (qarl_bench.suite.schema) and its points (qarl_bench.suite.points) live in the
+# suite package: validate needs them.
 __all__ = [
-    "KINDS", "SEED_STREAMS", "THREAT_KINDS", "UniformAdversaryEnv",
-    "BestResponseConfig", "EvalRow", "EvaluationConfig", "Point", "count_points", "env_steps",
-    "episode_seeds", "evaluate", "grid_parameters", "plan_points",
+    "KINDS", "SEED_STREAMS", "THREAT_KINDS", "UniformAdversaryEnv", "EvalRow", "episode_seeds",
+    "evaluate",
 ]
 
 KINDS = ("nominal", "adversary", "sweep", "grid", "best_response", "threat_random",

@@ -83,8 +83,8 @@ def replay_bytes(job: GroupJob) -> int:
     size = getattr(algorithm.params.model_validate(first.params), "buffer_size", None)
     if size is None:
         return 0
-    horizon = first.environment.horizon or first.budget["horizon"]
-    capacity = min(size, first.budget["iterations"] * first.budget["episodes_per_phase"] * horizon)
+    horizon = first.horizon
+    capacity = min(size, first.budget.iterations * first.budget.episodes_per_phase * horizon)
     spec = _spec(first, horizon)
     obs = spec.obs_dim + 1  # the curriculum value some algorithms append to the observation
     players = [spec.protagonist_action_dim]

@@ -162,7 +162,7 @@ def film(run_dir: Path, out: Path, trial_ids: Sequence[str] | None = None, episo
     ``out/videos.json``. ``every``: keep one frame in so many control steps."""
     import mujoco
 
-    from qarl_bench.run.evaluation import EvaluationConfig, episode_seeds
+    from qarl_bench.run.evaluation import episode_seeds
     from qarl_bench.run.worker import _load, build_agent
 
     run_dir, out = Path(run_dir), Path(out)
@@ -177,7 +177,7 @@ def film(run_dir: Path, out: Path, trial_ids: Sequence[str] | None = None, episo
     for members, film_ids in groups:
         agent, make_env, _ = build_agent(members)
         agent.load_state_dict(_load(run_dir / "groups" / _group_id(members) / "checkpoint.pt")["agent"])
-        cfg = EvaluationConfig.model_validate(members[0].evaluation)
+        cfg = members[0].evaluation
         envs = [make_env() for _ in members]
         try:
             renderer, option, camera = _renderer(envs[0], height, width)

@@ -18,14 +18,14 @@ import os
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from qarl_bench.api import AgentContext, Budget, CurriculumContext
+from qarl_bench.api import AgentContext, CurriculumContext
 from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.run.rollout import run_episodes
@@ -78,33 +78,20 @@ class GroupResult:
     replay: list[tuple] = field(default_factory=list)
 
 
-def _evaluation_module():
-    try:
-        from qarl_bench.run import evaluation
-    except ImportError:  # pragma: no cover - the module is part of the package
-        return None
-    return evaluation
-
-
 def build_agent(trials: list[Trial], threads: int = 1, registry: Registry | None = None):
     """The Agent of a group, its environment factory and the environment's spec."""
     registry = registry or default_registry()
     first = trials[0]
     decl = first.environment
     env_component = registry.get("environment", decl.component)
-    horizon = decl.horizon or first.budget["horizon"]
+    horizon = first.horizon
     make_env = partial(env_component.build, decl, horizon)
     probe = make_env()
     spec = probe.spec
     probe.close()
     algorithm = registry.get("algorithm", first.algorithm)
     params = algorithm.params.model_validate(first.params)
-    budget = Budget(
-        iterations=first.budget["iterations"],
-        episodes_per_phase=first.budget["episodes_per_phase"],
-        horizon=horizon,
-        checkpoint_every=first.budget["checkpoint_every"],
-    )
+    budget = replace(first.budget, horizon=horizon)  # the horizon the trial plays
     curriculum = None
     if first.curriculum:
         ccomp = registry.get("curriculum", first.curriculum)
@@ -171,10 +158,7 @@ def _load(path: Path) -> dict[str, Any] | None:
 
 
 def _curve_seeds(evaluation, cfg, iteration: int, k: int, n: int) -> np.ndarray:
-    if evaluation is not None and hasattr(evaluation, "episode_seeds"):
-        seeds = evaluation.episode_seeds(cfg, "curve", iteration, n)
-    else:
-        seeds = np.random.default_rng([10**6, iteration]).integers(0, 2**31, n)
+    seeds = evaluation.episode_seeds(cfg, "curve", iteration, n)
     return np.tile(np.asarray(seeds, dtype=np.int64), (k, 1))
 
 
@@ -291,13 +275,14 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     trials = job.trials
     first = trials[0]
     k = len(trials)
-    evaluation = _evaluation_module()
-    cfg = evaluation.EvaluationConfig.model_validate(first.evaluation) if evaluation else None
+    from qarl_bench.run import evaluation
+
+    cfg = first.evaluation
     agent, make_env, spec = build_agent(trials, job.threads, job.registry)
     _log_observation_std(first.environment, make_env, log)
     checkpoint = job.folder / "checkpoint.pt"
-    iterations = first.budget["iterations"]
-    every = first.budget["checkpoint_every"]
+    iterations = first.budget.iterations
+    every = first.budget.checkpoint_every
     start, wall_offset, cpu_offset = 0, 0.0, 0.0
     sent: list[tuple] = []  # every curve and digest event so far: checkpoints keep them, a resume resends
     state = _load(checkpoint)
@@ -323,8 +308,8 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
         raise RuntimeError("training is marked finished but its checkpoint is missing")
     t0, cpu0 = time.perf_counter(), time.process_time()
     curve_envs = [make_env() for _ in trials]
-    curve_episodes = cfg.curve_episodes if cfg is not None else 2
-    deterministic = cfg.deterministic if cfg is not None else True
+    curve_episodes = cfg.curve_episodes
+    deterministic = cfg.deterministic
     last_steps, last_time = None, time.perf_counter()
     for it in range(start, min(iterations, job.stop_after or iterations)):
         records = agent.train_iteration(it)
@@ -363,7 +348,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     for env in curve_envs:
         env.close()
     evaluated: list[set[tuple[str, int]]] = [set() for _ in trials]
-    if evaluation is not None and cfg is not None and job.stop_after is None:
+    if job.stop_after is None:
         emit(("progress", job.id, {"phase": "evaluate"}))
         skip = frozenset.intersection(*[frozenset(job.done_points.get(t.id, set())) for t in trials])
         trainer = _best_response_trainer(trials, cfg)
@@ -397,7 +382,7 @@ def threat_factories(trials: list[Trial], cfg, registry: Registry | None = None,
     first = trials[0]
     decl = first.environment
     component = registry.get("environment", decl.component)
-    horizon = decl.horizon or first.budget["horizon"]
+    horizon = first.horizon
     factories = []
     for entry in cfg.threats:
         threat = threat_environment(entry, decl)

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from typing import Any
 
-from qarl_bench.api import EnvironmentDecl
+from pydantic import ValidationError
+
+from qarl_bench.api import Budget, EnvironmentDecl
 from qarl_bench.errors import Problem, UserError
+from qarl_bench.suite.schema import EvaluationConfig, ReportConfig
 
 TRIAL_FORMAT = 1  # bump when the meaning of a stored trial changes
 
@@ -23,9 +26,19 @@ def digest(obj: Any, n: int = 12) -> str:
     return hashlib.sha256(canonical_json(obj).encode()).hexdigest()[:n]
 
 
+def effective_horizon(environment: EnvironmentDecl, budget: Budget) -> int:
+    """The control steps per episode a trial plays: the environment's own horizon, else the budget's."""
+    return environment.horizon or budget.horizon
+
+
 @dataclass(frozen=True)
 class Trial:
-    """One seed of one (environment, algorithm, curriculum variant): what is trained and evaluated."""
+    """One seed of one (environment, algorithm, curriculum variant): what is trained and evaluated.
+
+    ``budget`` is the suite's ``budget:`` block without its timeout (its ``horizon`` is the budget's;
+    the horizon the trial plays is ``horizon``); ``evaluation`` is the validated ``evaluation:`` block
+    with ``threats`` resolved for this environment; ``report`` the validated ``report:`` block.
+    """
 
     suite: str
     profile: str
@@ -37,12 +50,12 @@ class Trial:
     curriculum_label: str
     curriculum_params: dict[str, Any]
     seed: int
-    budget: dict[str, int]
+    budget: Budget
     precision: str
     device: str
     seed_batch: int | str
-    evaluation: dict[str, Any]
-    report: dict[str, Any] = field(default_factory=dict)
+    evaluation: EvaluationConfig
+    report: ReportConfig = field(default_factory=ReportConfig)
     timeout: float | None = field(default=None, compare=False)  # seconds per group attempt; not in the id
     estimate: dict[str, int] = field(default_factory=dict, compare=False)
 
@@ -55,7 +68,7 @@ class Trial:
             "params": self.params,
             "curriculum": self.curriculum,
             "curriculum_params": self.curriculum_params,
-            "budget": self.budget,
+            "budget": asdict(self.budget),
             "precision": self.precision,
         }
         if with_seed:
@@ -73,11 +86,20 @@ class Trial:
 
     @cached_property
     def evaluation_id(self) -> str:
-        return digest(self.evaluation)
+        return digest(self.evaluation_json())
 
     @property
     def env_id(self) -> str:
         return self.environment.id
+
+    @property
+    def horizon(self) -> int:
+        """The control steps per episode this trial plays (training, curves and evaluation)."""
+        return effective_horizon(self.environment, self.budget)
+
+    def evaluation_json(self) -> dict[str, Any]:
+        """The evaluation settings as stored (``trials.config``) and hashed into ``evaluation_id``."""
+        return self.evaluation.model_dump(mode="json")
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -89,25 +111,32 @@ class Trial:
             "curriculum_label": self.curriculum_label,
             "device": self.device,
             "seed_batch": self.seed_batch,
-            "evaluation": self.evaluation,
+            "evaluation": self.evaluation_json(),
             "evaluation_id": self.evaluation_id,
-            "report": self.report,
+            "report": self.report.model_dump(mode="json"),
         }
 
     @classmethod
     def from_json(cls, config: dict[str, Any]) -> Trial:
         """The Trial a stored configuration (``to_json``, the store's ``trials.config``) describes; its
         id must come out the same, or this version would train something else under that id."""
-        trial = cls(
-            suite=config["suite"], profile=config["profile"],
-            environment=EnvironmentDecl.model_validate(config["environment"]),
-            algorithm=config["algorithm"], algorithm_label=config["algorithm_label"],
-            params=config["params"], curriculum=config["curriculum"],
-            curriculum_label=config["curriculum_label"], curriculum_params=config["curriculum_params"],
-            seed=config["seed"], budget=config["budget"], precision=config["precision"],
-            device=config["device"], seed_batch=config.get("seed_batch", "auto"),
-            evaluation=config["evaluation"], report=config.get("report", {}),
-        )
+        try:
+            trial = cls(
+                suite=config["suite"], profile=config["profile"],
+                environment=EnvironmentDecl.model_validate(config["environment"]),
+                algorithm=config["algorithm"], algorithm_label=config["algorithm_label"],
+                params=config["params"], curriculum=config["curriculum"],
+                curriculum_label=config["curriculum_label"],
+                curriculum_params=config["curriculum_params"],
+                seed=config["seed"], budget=Budget(**config["budget"]), precision=config["precision"],
+                device=config["device"], seed_batch=config.get("seed_batch", "auto"),
+                evaluation=EvaluationConfig.model_validate(config["evaluation"]),
+                report=ReportConfig.model_validate(config.get("report", {})),
+            )
+        except (KeyError, TypeError, ValidationError) as exc:
+            what = f"lacks {exc}" if isinstance(exc, KeyError) else f"does not read ({exc})"
+            raise UserError(f"trial {config.get('id', '?')}: its stored configuration {what}; use "
+                            "the version that ran it") from None
         if trial.id != config["id"]:
             raise UserError(f"trial {config['id']}: its stored configuration no longer gives its id "
                             f"(this version computes {trial.id}); use the version that ran it")

@@ -27,6 +27,7 @@ from pydantic import BaseModel, ValidationError
 from qarl_bench.api import (
     BUILTIN_ADVERSARY_KINDS,
     AlgorithmComponent,
+    Budget,
     CurriculumComponent,
     EnvironmentComponent,
     EnvironmentDecl,
@@ -36,7 +37,7 @@ from qarl_bench.registry import Registry, default_registry, environment_target
 from qarl_bench.suite.checks import algorithm_problems
 from qarl_bench.suite.loader import Located, load_file
 from qarl_bench.suite.overrides import apply as apply_overrides
-from qarl_bench.suite.plan import Plan, Trial
+from qarl_bench.suite.plan import Plan, Trial, effective_horizon
 from qarl_bench.suite.points import env_steps, grid_parameters
 from qarl_bench.suite.schema import (
     DEFAULT_PROFILE,
@@ -504,15 +505,15 @@ def selected(suite: Suite, env: str, algo: str, seed: int) -> bool:
 # --------------------------------------------------------------------------------------------------
 
 
-def estimate(component: AlgorithmComponent, params: dict, budget: dict, env: EnvironmentDecl,
+def estimate(component: AlgorithmComponent, params: dict, budget: Budget, env: EnvironmentDecl,
              eval_env_steps: int = 0) -> dict[str, int]:
     """Training env steps and gradient updates of one trial. A SAC-family learner (params with
     ``learning_starts`` and ``update_every``) updates only once its buffer holds ``learning_starts``
     transitions, then every ``update_every``-th stored one; each phase's player learns from its own."""
     caps = component.capabilities
-    horizon = env.horizon or budget["horizon"]
+    horizon = effective_horizon(env, budget)
     phases = caps.phases_per_iteration
-    steps = budget["iterations"] * phases * budget["episodes_per_phase"] * horizon
+    steps = budget.iterations * phases * budget.episodes_per_phase * horizon
     p = component.params.model_validate(params)  # validated already: the algorithm's own model
     starts, every = getattr(p, "learning_starts", None), getattr(p, "update_every", None)
     if isinstance(starts, int) and isinstance(every, int):
@@ -579,18 +580,18 @@ def adversary_refusal(scope: Scope, component: AlgorithmComponent, env: Environm
     return ""
 
 
-def return_bound(scope: Scope, env: EnvironmentDecl, budget: dict) -> float | None:
+def return_bound(scope: Scope, env: EnvironmentDecl, budget: Budget) -> float | None:
     """sum_{t < H} gamma^t * (largest reward per step), or None where the reward bound is unknown."""
     reward = scope.max_rewards.get(env.id)
     if reward is None:
         return None
-    horizon, gamma = env.horizon or budget["horizon"], env.gamma
+    horizon, gamma = effective_horizon(env, budget), env.gamma
     steps = horizon if gamma == 1 else (1 - gamma ** horizon) / (1 - gamma)
     return reward * steps
 
 
 def task_curriculum(scope: Scope, env: EnvironmentDecl, algo: AlgorithmVariant,
-                    budget: dict) -> dict[str, Any] | None:
+                    budget: Budget) -> dict[str, Any] | None:
     """The curriculum parameters of one (environment, algorithm): the environment's per-task
     settings (``curriculum: {xi: ...}``) fill every parameter the curriculum's own entry left
     unset. Warns when the threshold xi is out of the environment's reach."""
@@ -613,7 +614,7 @@ def task_curriculum(scope: Scope, env: EnvironmentDecl, algo: AlgorithmVariant,
     xi = cparams.get("xi")
     bound = return_bound(scope, env, budget)
     if isinstance(xi, int | float) and bound is not None and xi > bound:
-        horizon = env.horizon or budget["horizon"]
+        horizon = effective_horizon(env, budget)
         scope.warn(given.get("xi", algo.path),
                    f"xi = {xi:g} of curriculum {curriculum.name!r} on {env.id!r} exceeds the largest "
                    f"discounted return the environment can pay, {bound:.4g} ({scope.max_rewards[env.id]:g} "
@@ -622,10 +623,11 @@ def task_curriculum(scope: Scope, env: EnvironmentDecl, algo: AlgorithmVariant,
 
 
 def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[EnvironmentDecl, AlgorithmVariant]],
-           evaluation: EvaluationConfig, report: dict[str, Any]) -> list[Trial]:
+           evaluation: EvaluationConfig, report: ReportConfig) -> list[Trial]:
     seeds = suite.seed_list()
-    budget = suite.budget.model_dump(exclude={"timeout"})  # how long it may take is no part of the id
+    budget = Budget(**suite.budget.model_dump(exclude={"timeout"}))  # its timeout is no part of the id
     cfg = evaluation.model_dump(mode="json")
+    env_evaluations: dict[str, EvaluationConfig] = {}
     if len(pairs) * len(seeds) > MAX_TRIALS:
         scope.fail(("seeds",), f"the suite has {len(pairs)} configurations x {len(seeds)} seeds, more "
                                f"than {MAX_TRIALS} trials: split it, or use fewer seeds")
@@ -635,12 +637,15 @@ def expand(scope: Scope, profile: str, suite: Suite, pairs: list[tuple[Environme
     for env, algo in pairs:
         adversary = algo.component.capabilities.needs_adversary
         if (env.id, adversary) not in eval_steps:
-            eval_steps[env.id, adversary] = env_steps(env, evaluation, env.horizon or budget["horizon"],
+            eval_steps[env.id, adversary] = env_steps(env, evaluation, effective_horizon(env, budget),
                                                       adversary)
         cost = estimate(algo.component, algo.params, budget, env, eval_steps[env.id, adversary])
-        env_cfg = cfg
-        if evaluation.threats:  # each entry resolved for this environment (force: its bodies)
-            env_cfg = {**cfg, "threats": scope.threats[env.id]}
+        env_cfg = env_evaluations.get(env.id)
+        if env_cfg is None:
+            env_cfg = evaluation
+            if evaluation.threats:  # each entry resolved for this environment (force: its bodies)
+                env_cfg = EvaluationConfig.model_validate({**cfg, "threats": scope.threats[env.id]})
+            env_evaluations[env.id] = env_cfg
         cparams = task_curriculum(scope, env, algo, budget)
         if cparams is None:
             continue
@@ -788,7 +793,7 @@ def resolve_document(doc: Located, profile: str | None, registry: Registry,
     trials: list[Trial] = []
     if evaluation is not None and report is not None and check_grids(scope, envs, evaluation) \
             and check_threats(scope, envs, evaluation):
-        trials = expand(scope, profile, suite, pairs, evaluation, report.model_dump(mode="json"))
+        trials = expand(scope, profile, suite, pairs, evaluation, report)
     if scope.problems:
         raise SuiteError(scope.problems)
     if not trials:

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from qarl_bench import envs
-from qarl_bench.run.evaluation import EvaluationConfig, episode_seeds, evaluate
+from qarl_bench.run.evaluation import episode_seeds, evaluate
 from qarl_bench.run.rollout import run_episodes
+from qarl_bench.suite.schema import EvaluationConfig
 
 DYNAMICS = {
     "gear": {"kind": "gear", "mode": "scale", "range": [0.5, 1.5]},

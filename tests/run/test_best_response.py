@@ -6,9 +6,9 @@ from qarl_bench.api import AgentContext, Budget
 from qarl_bench.builtins.random_agent import RandomAgent, RandomParams
 from qarl_bench.envs import load
 from qarl_bench.run.best_response import train_best_response
-from qarl_bench.run.evaluation import BestResponseConfig
 from qarl_bench.run.rollout import run_episodes
 from qarl_bench.sac.learner import SACParams
+from qarl_bench.suite.schema import BestResponseConfig
 
 
 def context(make_env, seeds):

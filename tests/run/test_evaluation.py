@@ -20,16 +20,10 @@ from qarl_bench.api import (
 )
 from qarl_bench.builtins.random_agent import RandomAgent, RandomParams
 from qarl_bench.errors import UserError
-from qarl_bench.run.evaluation import (
-    BestResponseConfig,
-    EvaluationConfig,
-    count_points,
-    env_steps,
-    episode_seeds,
-    evaluate,
-    plan_points,
-)
+from qarl_bench.run.evaluation import episode_seeds, evaluate
 from qarl_bench.run.rollout import run_episodes
+from qarl_bench.suite.points import count_points, env_steps, plan_points
+from qarl_bench.suite.schema import BestResponseConfig, EvaluationConfig
 
 HORIZON = 4
 
@@ -139,7 +133,8 @@ def test_episode_seeds_depend_only_on_seed_kind_and_point():
 
 
 def test_episode_seeds_are_the_same_in_another_process():
-    code = ("from qarl_bench.run.evaluation import EvaluationConfig, episode_seeds;"
+    code = ("from qarl_bench.run.evaluation import episode_seeds;"
+            "from qarl_bench.suite.schema import EvaluationConfig;"
             "print(episode_seeds(EvaluationConfig(), 'nominal', 0, 3).tolist())")
     env = dict(os.environ, PYTHONHASHSEED="12345")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,

@@ -12,9 +12,10 @@ import torch
 from qarl_bench.api import AgentContext, Budget, EnvironmentDecl
 from qarl_bench.registry import build_registry
 from qarl_bench.run.best_response import train_best_response
-from qarl_bench.run.evaluation import BestResponseConfig, UniformAdversaryEnv
+from qarl_bench.run.evaluation import UniformAdversaryEnv
 from qarl_bench.run.rollout import run_episodes
 from qarl_bench.sac.learner import SACParams
+from qarl_bench.suite.schema import BestResponseConfig
 
 ACTOR = Path(__file__).parent / "data" / "cheetah_run_sac_actor.pt"
 HORIZON, STEPS = 250, 3000

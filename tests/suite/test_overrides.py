@@ -49,7 +49,7 @@ def test_an_override_wins_over_the_profile_and_changes_the_trial_ids(suite):
     base = resolve_file(suite, "quick")
     more = resolve_file(suite, "quick", overrides=["seeds=3", "budget.iterations=5"])
     assert len(base.trials) == 4 and len(more.trials) == 12
-    assert {t.budget["iterations"] for t in more.trials} == {5}
+    assert {t.budget.iterations for t in more.trials} == {5}
     assert not {t.id for t in base.trials} & {t.id for t in more.trials}
     assert more.overrides == ("seeds=3", "budget.iterations=5")
 

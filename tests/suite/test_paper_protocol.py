@@ -15,8 +15,8 @@ import yaml
 from qarl_bench.api import PerturbationDecl
 from qarl_bench.registry import default_registry
 from qarl_bench.report import ReportConfig
-from qarl_bench.run.evaluation import EvaluationConfig
 from qarl_bench.suite.resolve import resolve_file
+from qarl_bench.suite.schema import EvaluationConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE = ROOT / "docs" / "paper-protocol.md"

@@ -5,9 +5,10 @@ removes the adversary."""
 import textwrap
 
 from qarl_bench.registry import default_registry
-from qarl_bench.run.evaluation import EvaluationConfig, grid_parameters
+from qarl_bench.suite.points import grid_parameters
 from qarl_bench.suite.reference import environments
 from qarl_bench.suite.resolve import resolve_file
+from qarl_bench.suite.schema import EvaluationConfig
 
 
 def decl(tmp_path, entry: str):

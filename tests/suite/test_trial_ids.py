@@ -12,25 +12,48 @@ from pathlib import Path
 import pytest
 
 from qarl_bench.suite.loader import load_file
+from qarl_bench.suite.plan import Plan, Trial
 from qarl_bench.suite.resolve import resolve_file
 
 ROOT = Path(__file__).parents[2]
 PINS = Path(__file__).parent / "data" / "trial_ids.json"
 
 
-def current() -> dict[str, list]:
-    found = {}
-    for suite in sorted((ROOT / "suites").glob("*.yaml")):
-        for profile in [None, *load_file(suite).data.get("profiles", {})]:
-            ids = sorted(t.id for t in resolve_file(suite, profile).trials)
-            found[f"{suite.name}:{profile or 'default'}"] = [
-                len(ids), hashlib.sha256("\n".join(ids).encode()).hexdigest()]
-    return found
+def plans() -> dict[str, Plan]:
+    return {f"{suite.name}:{profile or 'default'}": resolve_file(suite, profile)
+            for suite in sorted((ROOT / "suites").glob("*.yaml"))
+            for profile in [None, *load_file(suite).data.get("profiles", {})]}
+
+
+def current(found: dict[str, Plan] | None = None) -> dict[str, list]:
+    out = {}
+    for key, plan in (found or plans()).items():
+        ids = sorted(t.id for t in plan.trials)
+        out[key] = [len(ids), hashlib.sha256("\n".join(ids).encode()).hexdigest()]
+    return out
 
 
 @pytest.fixture(scope="module")
-def ids():
-    return current()
+def every_plan():
+    return plans()
+
+
+@pytest.fixture(scope="module")
+def ids(every_plan):
+    return current(every_plan)
+
+
+def test_stored_configurations_read_back_to_the_same_trial(every_plan):
+    """What the store keeps of a trial (``trials.config``) reads back into a Trial whose stored JSON,
+    id and evaluation id are those it was written with: a resume and a report of an old store see
+    the trial it ran."""
+    for key, plan in every_plan.items():
+        for trial in plan.trials:
+            stored = json.loads(json.dumps(trial.to_json(), sort_keys=True))
+            back = Trial.from_json(stored)
+            assert back.to_json() == stored, key
+            assert (back.id, back.evaluation_id, back.horizon) == \
+                (trial.id, trial.evaluation_id, trial.horizon), key
 
 
 def test_every_profile_is_pinned(ids):
