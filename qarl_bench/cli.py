@@ -21,6 +21,7 @@ import traceback
 from pathlib import Path
 
 from qarl_bench.errors import SuiteError, UserError
+from qarl_bench.store import RunFolder
 
 SUITE = "SUITE is a suite file (YAML), e.g. suites/mujoco.yaml: its environments, algorithms, seeds, " \
         "budget, evaluation and report settings, and named profiles of changes to them."
@@ -425,7 +426,7 @@ def _run_dir(plan, args: argparse.Namespace) -> Path:
         out = Path("runs") / f"{plan.suite}-{plan.profile}"
         others = siblings(plan, out)
         same = [o for o in others if o.same_study]
-        if same and not (out / "results.sqlite").exists():
+        if same and not RunFolder(out).store.exists():
             print(f"{same[0].folder} already holds this study: profile {plan.profile} gives the "
                   f"same {len(plan.trials)} trials, evaluated the same way, as profile "
                   f"{same[0].profile}; continuing there (pass --out to use another folder)",
@@ -481,14 +482,14 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     runs = [Path(r) for r in args.runs]
     for run in runs:
-        if not (run / "results.sqlite").exists():
-            raise UserError(f"{run}: not a run folder (no results.sqlite)")
+        if not RunFolder(run).store.exists():
+            raise UserError(f"{run}: not a run folder (no {RunFolder.STORE})")
     out = Path(args.out) if args.out else Path("reports") / runs[0].name
     overrides = {k: v for k, v in (("metric", args.metric), ("reference", args.reference),
                                    ("formats", args.formats)) if v is not None}
     written = write_report(runs, out, registry=_registry(), overrides=overrides)
     for run in runs:  # what produced the numbers travels with them
-        manifest = run / "manifest.json"
+        manifest = RunFolder(run).manifest
         if manifest.exists():
             name = "manifest.json" if len(runs) == 1 else f"manifest-{run.name}.json"
             shutil.copyfile(manifest, out / name)
@@ -531,8 +532,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     from qarl_bench.run.render import render_in_subprocess
 
     run = Path(args.run_dir)
-    if not (run / "results.sqlite").exists():
-        raise UserError(f"{run}: not a run folder (no results.sqlite)")
+    if not RunFolder(run).store.exists():
+        raise UserError(f"{run}: not a run folder (no {RunFolder.STORE})")
     out = Path(args.out) if args.out else run / "videos"
     videos = render_in_subprocess(run, out, args.trial, args.episodes, args.kinds.split(","),
                                   args.format)

@@ -12,6 +12,7 @@ import os
 import sqlite3
 import time
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,11 +44,100 @@ SCHEMA_COLUMNS = {
 }
 
 
+@dataclass(frozen=True)
+class StoredTrial:
+    """One row of the store's trials table as the run reads it: the ``config`` column is the trial's
+    ``Trial.to_json()`` (``qarl_bench.suite.plan.Trial.from_json`` makes it a Trial again)."""
+
+    id: str
+    status: str
+    config: dict[str, Any]
+
+    @property
+    def evaluation_id(self) -> str:
+        """The digest of the evaluation settings the stored evaluations were played with."""
+        return str(self.config.get("evaluation_id", ""))
+
+
+class RunFolder:
+    """A run folder's layout, the one place its paths are spelled (docs/ARCHITECTURE.md, "run folder"):
+    ``results.sqlite`` (the store), ``manifest.json``, the run's ``.lock``, ``groups/<group id>/``
+    (a trial group's ``checkpoint.pt`` and ``log.txt``) and ``trials/<trial id>/`` (its
+    ``config.json``, links to its group's files and ``group.txt``, the id of its group)."""
+
+    STORE = "results.sqlite"
+    MANIFEST = "manifest.json"
+    LOCK = ".lock"
+    CHECKPOINT = "checkpoint.pt"
+    LOG = "log.txt"
+    GROUP_FILES = (CHECKPOINT, LOG)  # what a trial's folder links to in its group's
+
+    def __init__(self, root: Path | str):
+        self.root = Path(root)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.root)!r})"
+
+    @property
+    def store(self) -> Path:
+        return self.root / self.STORE
+
+    @property
+    def manifest(self) -> Path:
+        return self.root / self.MANIFEST
+
+    @property
+    def manifest_tmp(self) -> Path:
+        """Where manifest.json is written before it is renamed into place."""
+        return self.manifest.with_suffix(".tmp")
+
+    @property
+    def lock_path(self) -> Path:
+        return self.root / self.LOCK
+
+    def has_store(self) -> bool:
+        return self.store.is_file()
+
+    def open_store(self, readonly: bool = False) -> Store:
+        return Store(self.store, readonly=readonly)
+
+    def lock(self) -> RunLock:
+        """The run's lock (not yet held: ``with folder.lock():``)."""
+        return RunLock(self.root)
+
+    def group(self, group_id: str) -> Path:
+        return self.root / "groups" / group_id
+
+    def checkpoint(self, group_id: str) -> Path:
+        return self.group(group_id) / self.CHECKPOINT
+
+    def checkpoint_temporaries(self) -> list[Path]:
+        """Checkpoints a write left half way (``checkpoint.tmp``, renamed into place when whole)."""
+        return sorted(self.root.glob("groups/*/checkpoint.tmp"))
+
+    def trial(self, trial_id: str) -> Path:
+        return self.root / "trials" / trial_id
+
+    def group_marker(self, trial_id: str) -> Path:
+        return self.trial(trial_id) / "group.txt"
+
+    def group_of(self, trial_id: str) -> str | None:
+        """The id of the group that trained a trial (its ``group.txt``), or None where none did."""
+        try:
+            return self.group_marker(trial_id).read_text().strip() or None
+        except OSError:
+            return None
+
+    def group_link(self, trial_id: str, group_id: str, name: str) -> tuple[Path, Path]:
+        """(the link in the trial's folder, its relative target in the group's) for one group file."""
+        return self.trial(trial_id) / name, Path("..") / ".." / "groups" / group_id / name
+
+
 class RunLock:
     """An exclusive, non-blocking lock on a run folder for the lifetime of a run."""
 
     def __init__(self, folder: Path):
-        self.path = folder / ".lock"
+        self.path = RunFolder(folder).lock_path
         self.fd: int | None = None
 
     def acquire(self) -> RunLock:
@@ -205,6 +295,27 @@ class Store:
         with self.db:
             self.db.execute("UPDATE trials SET config=? WHERE id=?",
                             (json.dumps(trial.to_json(), sort_keys=True), trial.id))
+
+    def trial_records(self, status: str | None = None, strict: bool = True) -> dict[str, StoredTrial]:
+        """Every stored trial (or those of one status), id -> its record with the ``config`` column
+        read; a config that is not a JSON object is one line naming the store and the trial (not
+        ``strict``: an empty config)."""
+        rows = self.db.execute("SELECT id, status, config FROM trials").fetchall()
+        out = {}
+        for trial_id, found, text in rows:
+            if status is not None and found != status:
+                continue
+            try:
+                config = json.loads(text) if text else {}
+            except (TypeError, json.JSONDecodeError):
+                config = None
+            if not isinstance(config, dict) and not strict:
+                config = {}
+            if not isinstance(config, dict):
+                raise UserError(f"{self.path}: table trials, row id {trial_id!r}, column config: "
+                                "not a JSON object; restore the store from a copy")
+            out[trial_id] = StoredTrial(trial_id, found, config)
+        return out
 
     def status(self, trial_id: str) -> str | None:
         row = self.db.execute("SELECT status FROM trials WHERE id = ?", (trial_id,)).fetchone()

@@ -18,7 +18,7 @@ import numpy as np
 from qarl_bench.errors import UserError
 from qarl_bench.run.evaluation import KINDS
 from qarl_bench.run.invocations import read as read_invocations
-from qarl_bench.store import Store
+from qarl_bench.store import RunFolder, Store
 
 # keys under which a run's meta carries its invocations (run.invocations), beside the stored meta
 INVOCATIONS, TRIAL_INVOCATIONS = "invocations (recorded)", "trial invocations (recorded)"
@@ -180,7 +180,7 @@ class ReportData:
 def _store_path(run_dir: Path) -> Path:
     path = Path(run_dir)
     if path.is_dir():
-        path = path / "results.sqlite"
+        path = RunFolder(path).store
     if not path.is_file():
         raise UserError(f"{run_dir}: no run store here (expected {path})")
     return path

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from qarl_bench.errors import UserError
-from qarl_bench.store import Store
+from qarl_bench.store import RunFolder, Store
 
 
 class _Planned:
@@ -68,7 +68,7 @@ def rebuild(report_dir: Path, run_dir: Path) -> dict[str, int]:
         manifest = json.loads(manifest_path.read_text())
     except (OSError, json.JSONDecodeError) as e:
         raise UserError(f"{report_dir}: needs results.csv and manifest.json ({e})") from None
-    target = run_dir / "results.sqlite"
+    target = RunFolder(run_dir).store
     if target.exists():
         raise UserError(f"{target} exists: rebuild into an empty folder")
     resolved = manifest.get("resolved_suite") or {}
@@ -96,7 +96,7 @@ def rebuild(report_dir: Path, run_dir: Path) -> dict[str, int]:
             store.db.execute("UPDATE trials SET finished = NULL")
     finally:
         store.close()
-    (run_dir / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True))
+    RunFolder(run_dir).manifest.write_text(json.dumps(manifest, indent=2, sort_keys=True))
     return {"trials": len(trials), "rows": len(rows)}
 
 

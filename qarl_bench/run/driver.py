@@ -15,7 +15,7 @@ from qarl_bench.run.invocations import Invocation
 from qarl_bench.run.manifest import write_manifest
 from qarl_bench.run.progress import Progress
 from qarl_bench.run.worker import GroupJob, GroupResult, group_id
-from qarl_bench.store import RunLock, Store
+from qarl_bench.store import RunFolder, Store
 from qarl_bench.suite.plan import Plan, Trial
 
 MAX_RETRIES = 2
@@ -37,13 +37,13 @@ class RunSummary:
 
 
 def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
+    run = RunFolder(run_dir)
     for t in job.trials:
-        folder = run_dir / "trials" / t.id
+        folder = run.trial(t.id)
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "config.json").write_text(json.dumps(t.to_json(), indent=2, sort_keys=True))
-        for name in ("checkpoint.pt", "log.txt"):
-            link = folder / name
-            target = Path("..") / ".." / "groups" / job.id / name
+        for name in run.GROUP_FILES:
+            link, target = run.group_link(t.id, job.id, name)
             if link.is_symlink():
                 continue
             if link.is_file():  # a folder copied without symlinks (cp -rL): the group's file rules
@@ -51,7 +51,7 @@ def _write_trial_folders(run_dir: Path, job: GroupJob) -> None:
             elif link.exists():  # something else the user put there: leave it
                 continue
             link.symlink_to(target)
-        (folder / "group.txt").write_text(job.id + "\n")
+        run.group_marker(t.id).write_text(job.id + "\n")
 
 
 def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str = "local",
@@ -88,8 +88,8 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
                             f"known: {', '.join(known) or 'none'}")
         sinks.append(component.live(run_dir))
     try:
-        with RunLock(run_dir):
-            store = Store(run_dir / "results.sqlite")
+        with RunFolder(run_dir).lock():
+            store = RunFolder(run_dir).open_store()
             try:
                 return _run_locked(plan, run_dir, store, jobs or default_jobs(), executor_component,
                                    rerun_failed, seed_batch, live, sinks, timeout, max_retries,
@@ -110,7 +110,8 @@ def run_plan(plan: Plan, run_dir: Path, jobs: int | None = None, executor: str =
 
 def _remove_temporaries(run_dir: Path) -> None:
     """What a write that failed half way left behind (the workers are stopped by now)."""
-    for tmp in [run_dir / "manifest.tmp", *run_dir.glob("groups/*/checkpoint.tmp")]:
+    run = RunFolder(run_dir)
+    for tmp in [run.manifest_tmp, *run.checkpoint_temporaries()]:
         with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
 
@@ -137,25 +138,24 @@ def _run_invocation(plan, run_dir, store, invocation, jobs, executor_component, 
     store.set_meta("plan_trials", [t.id for t in plan.trials])
     store.add_trials(plan.trials)
     store.reset_interrupted()
-    stored = {r["id"]: r for r in store.rows("trials")}
+    stored = store.trial_records()
     todo: list[Trial] = []
     skip_training: set[str] = set()
     for t in plan.trials:
         row = stored[t.id]
-        config = json.loads(row["config"])
-        stale_eval = config.get("evaluation_id") != t.evaluation_id
-        if row["status"] == "done" and not stale_eval:
+        stale_eval = row.evaluation_id != t.evaluation_id
+        if row.status == "done" and not stale_eval:
             continue
-        if row["status"] == "failed" and not rerun_failed:
+        if row.status == "failed" and not rerun_failed:
             continue
         if stale_eval:
             store.clear_evaluations(t.id)
             store.update_config(t)
-            if row["status"] == "done":
+            if row.status == "done":
                 skip_training.add(t.id)
         todo.append(t)
     left = [t for t in plan.trials if t not in todo]
-    failed_before = sum(1 for t in left if stored[t.id]["status"] == "failed")
+    failed_before = sum(1 for t in left if stored[t.id].status == "failed")
     skipped = len(left) - failed_before  # complete before this run (a failed trial is not)
     # A group with a checkpoint resumes as it was formed, whatever batch size this run would choose
     # (another --jobs or --seed-batch): its members already done ride along as passengers, trained
@@ -295,15 +295,10 @@ def _checkpointed_groups(run_dir: Path, plan: Plan, todo: list[Trial]
     """The groups of earlier runs that hold a checkpoint and an unfinished member, re-formed with all
     their members, and the ids of those members that need nothing (the passengers). A group is
     re-formed only when every member is still in the plan: its id is the digest of its members'."""
-    def group_of(t: Trial) -> str | None:
-        try:
-            return (run_dir / "trials" / t.id / "group.txt").read_text().strip() or None
-        except OSError:
-            return None
-
+    run = RunFolder(run_dir)
     members: dict[str, list[Trial]] = {}
     for t in plan.trials:
-        gid = group_of(t)
+        gid = run.group_of(t.id)
         if gid is not None:
             members.setdefault(gid, []).append(t)
     wanted = {t.id for t in todo}
@@ -311,7 +306,7 @@ def _checkpointed_groups(run_dir: Path, plan: Plan, todo: list[Trial]
     for gid, ts in members.items():
         if not wanted & {t.id for t in ts} or group_id(ts) != gid:
             continue
-        if not (run_dir / "groups" / gid / "checkpoint.pt").is_file():
+        if not run.checkpoint(gid).is_file():
             continue
         groups.append(sorted(ts, key=lambda t: t.seed))
         passengers |= {t.id for t in ts} - wanted

@@ -14,6 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from qarl_bench.errors import UserError
+from qarl_bench.store import RunFolder
+
 CONFIRM_ABOVE_CPU_HOURS = 24.0
 
 
@@ -33,25 +36,21 @@ class Sibling:
 
 def _stored(folder: Path) -> tuple[dict[str, Any], dict[str, str]] | None:
     """(meta, trial id -> evaluation id) of a run folder's store, read only; None if unreadable."""
-    path = folder / "results.sqlite"
-    if not path.is_file():
+    run = RunFolder(folder)
+    if not run.has_store():
         return None
     try:
-        db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-        try:
-            meta = {k: json.loads(v) for k, v in db.execute("SELECT key, value FROM meta")}
-            rows = db.execute("SELECT id, config FROM trials").fetchall()
-        finally:
-            db.close()
+        store = run.open_store(readonly=True)
+    except (UserError, sqlite3.DatabaseError):
+        return None
+    try:
+        meta = {key: store.meta(key) for key in ("plan_trials", "profile")}
+        records = store.trial_records(strict=False)
     except (sqlite3.DatabaseError, json.JSONDecodeError):
         return None
-    evaluations = {}
-    for trial_id, config in rows:
-        try:
-            evaluations[trial_id] = json.loads(config or "{}").get("evaluation_id", "")
-        except (json.JSONDecodeError, AttributeError):
-            evaluations[trial_id] = ""
-    return meta, evaluations
+    finally:
+        store.close()
+    return meta, {trial_id: r.evaluation_id for trial_id, r in records.items()}
 
 
 def siblings(plan: Any, target: Path) -> list[Sibling]:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import qarl_bench
+from qarl_bench.store import RunFolder
 
 PACKAGES = ("torch", "mujoco", "dm_control", "gymnasium", "numpy", "scipy", "pydantic", "pluggy")
 
@@ -131,7 +132,7 @@ def _sweep_points(environments: list[Any]) -> list[int]:
 
 def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
     """Write (or update) manifest.json; the first run's start time is kept across resumes."""
-    path = run_dir / "manifest.json"
+    path = RunFolder(run_dir).manifest
     previous: dict[str, Any] = {}
     if path.exists():
         try:
@@ -157,7 +158,7 @@ def write_manifest(run_dir: Path, plan: Any, store: Any) -> dict[str, Any]:
         "updated": now,
         "runs": previous.get("runs", 0) + 1,
     }
-    tmp = path.with_suffix(".tmp")
+    tmp = RunFolder(run_dir).manifest_tmp
     tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True))
     tmp.replace(path)
     store.set_meta("manifest", manifest)

@@ -40,6 +40,7 @@ from typing import Any
 
 from qarl_bench.errors import UserError
 from qarl_bench.run.worker import GroupJob, GroupResult, run_group
+from qarl_bench.store import RunFolder
 
 TOKEN = ".ray-driver"  # in the run folder: which driver owns it now
 DEFAULT_MAX_RETRIES = 2
@@ -153,7 +154,7 @@ def _group_task(job: GroupJob, events, token: str) -> GroupResult:
         return _failed(job, problem)
     host, pid = socket.gethostname(), os.getpid()
     job.folder.mkdir(parents=True, exist_ok=True)
-    with open(job.folder / "log.txt", "a") as log:
+    with open(job.folder / RunFolder.LOG, "a") as log:
         log.write(f"ray worker on {host}, pid {pid}\n")
     sent: list[tuple] = []  # what this attempt emitted, for the result if the queue dies
     queue_alive = [True]

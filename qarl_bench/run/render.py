@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from qarl_bench.errors import UserError
+from qarl_bench.store import RunFolder
 
 KINDS = ("nominal", "adversary", "best_response")
 _NO_GL = ("", "disable", "disabled", "off", "false", "0")
@@ -53,31 +54,30 @@ class Video:
 
 def _groups(run_dir: Path, wanted: Sequence[str] | None) -> list[tuple[list[Any], set[str]]]:
     """Finished trial groups (members in training order) and which of their trials to film."""
-    from qarl_bench.store import Store
-
-    store = Store(run_dir / "results.sqlite", readonly=True)
+    run = RunFolder(run_dir)
+    store = run.open_store(readonly=True)
     try:
-        rows = [r for r in store.rows("trials") if r["status"] == "done"]
+        rows = store.trial_records(status="done")
     finally:
         store.close()
-    known = {r["id"] for r in rows}
+    known = set(rows)
     for tid in wanted or ():
         if tid not in known:
             raise UserError(f"{run_dir}: no finished trial {tid!r}")
     from qarl_bench.suite.plan import Trial
 
     by_group: dict[str, list[Any]] = {}
-    for r in rows:
-        marker = run_dir / "trials" / r["id"] / "group.txt"
-        if not marker.exists():
+    for r in rows.values():
+        group = run.group_of(r.id)
+        if group is None:
             continue
-        trial = replace(Trial.from_json(json.loads(r["config"])), device="cpu")  # filmed on the CPU
-        by_group.setdefault(marker.read_text().strip(), []).append(trial)
+        trial = replace(Trial.from_json(r.config), device="cpu")  # filmed on the CPU
+        by_group.setdefault(group, []).append(trial)
     out = []
     for gid, members in sorted(by_group.items()):
         members.sort(key=lambda t: t.seed)  # the plan expands seeds in ascending order
         film_ids = {t.id for t in members if not wanted or t.id in wanted}
-        if film_ids and (run_dir / "groups" / gid / "checkpoint.pt").exists():
+        if film_ids and run.checkpoint(gid).exists():
             out.append((members, film_ids))
     return out
 
@@ -176,7 +176,7 @@ def film(run_dir: Path, out: Path, trial_ids: Sequence[str] | None = None, episo
     videos: list[Video] = []
     for members, film_ids in groups:
         agent, make_env, _ = build_agent(members)
-        agent.load_state_dict(_load(run_dir / "groups" / _group_id(members) / "checkpoint.pt")["agent"])
+        agent.load_state_dict(_load(RunFolder(run_dir).checkpoint(_group_id(members)))["agent"])
         cfg = members[0].evaluation
         envs = [make_env() for _ in members]
         try:

@@ -11,7 +11,6 @@ one missing or added, is named.
 
 from __future__ import annotations
 
-import json
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +18,7 @@ from pathlib import Path
 from qarl_bench.errors import UserError
 from qarl_bench.registry import Registry
 from qarl_bench.run.worker import GroupJob, run_group
-from qarl_bench.store import Store
+from qarl_bench.store import RunFolder
 from qarl_bench.suite.plan import Trial
 
 
@@ -38,22 +37,20 @@ class Verdict:
 
 def group_of(run_dir: Path, trial_id: str, configs: dict[str, dict]) -> list[Trial]:
     """The trial and its batch mates (the trials trained in the same process), in seed order."""
-    marker = run_dir / "trials" / trial_id / "group.txt"
-    if not marker.exists():
+    run = RunFolder(run_dir)
+    group = run.group_of(trial_id)
+    if group is None:
         return [Trial.from_json(configs[trial_id])]
-    group = marker.read_text().strip()
-    mates = [tid for tid in configs
-             if (run_dir / "trials" / tid / "group.txt").exists()
-             and (run_dir / "trials" / tid / "group.txt").read_text().strip() == group]
+    mates = [tid for tid in configs if run.group_of(tid) == group]
     return sorted((Trial.from_json(configs[t]) for t in mates), key=lambda t: t.seed)
 
 
 def verify(run_dir: Path, trial_id: str, iterations: int | None = None,
            registry: Registry | None = None) -> Verdict:
     run_dir = Path(run_dir)
-    store = Store(run_dir / "results.sqlite", readonly=True)
+    store = RunFolder(run_dir).open_store(readonly=True)
     try:
-        configs = {r["id"]: json.loads(r["config"]) for r in store.rows("trials")}
+        configs = {i: r.config for i, r in store.trial_records().items()}
         if trial_id not in configs:
             raise UserError(f"{run_dir}: no trial {trial_id!r} in this run")
         stored = store.digests(trial_id)

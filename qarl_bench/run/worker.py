@@ -29,6 +29,7 @@ from qarl_bench.api import AgentContext, CurriculumContext
 from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, default_registry
 from qarl_bench.run.rollout import run_episodes
+from qarl_bench.store import RunFolder
 from qarl_bench.suite.plan import Trial, digest
 
 Emit = Callable[[tuple], None]
@@ -57,7 +58,7 @@ class GroupJob:
 
     @property
     def folder(self) -> Path:
-        return self.run_dir / "groups" / self.id
+        return RunFolder(self.run_dir).group(self.id)
 
 
 def group_id(trials: list[Trial]) -> str:
@@ -243,7 +244,7 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
     counted(("progress", job.id, {"phase": "starting"}))
     try:
         job.folder.mkdir(parents=True, exist_ok=True)
-        handler = _LogFile(job.folder / "log.txt")
+        handler = _LogFile(job.folder / RunFolder.LOG)
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
         log.addHandler(handler)
         import torch
@@ -280,7 +281,7 @@ def _train_and_evaluate(job: GroupJob, emit: Emit, log: logging.Logger) -> Group
     cfg = first.evaluation
     agent, make_env, spec = build_agent(trials, job.threads, job.registry)
     _log_observation_std(first.environment, make_env, log)
-    checkpoint = job.folder / "checkpoint.pt"
+    checkpoint = job.folder / RunFolder.CHECKPOINT
     iterations = first.budget.iterations
     every = first.budget.checkpoint_every
     start, wall_offset, cpu_offset = 0, 0.0, 0.0
