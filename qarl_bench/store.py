@@ -45,6 +45,39 @@ SCHEMA_COLUMNS = {
 
 
 @dataclass(frozen=True)
+class EvalRow:
+    """One evaluation point of one seed (a row of the store's evaluations table): the episode
+    returns and where in parameter space they were played.
+
+    Played rows give the returns and leave ``return_mean``, ``return_std`` (population, 0 for one
+    episode) and ``episodes`` to be computed from them; rows read from a store carry what it holds
+    (and their ``trial_id``). A store rebuilt from a report's results.csv has no returns, only the
+    summary (None where the CSV had none)."""
+
+    kind: str
+    point: int
+    parameter_1: str | None
+    value_1: float | None
+    parameter_2: str | None
+    value_2: float | None
+    returns: tuple[float, ...]
+    return_mean: float | None = None
+    return_std: float | None = None
+    episodes: int | None = None
+    trial_id: str = ""
+
+    def __post_init__(self) -> None:
+        if self.returns:
+            import numpy as np  # the store itself needs no numpy; rows that are played do
+
+            for name, value in (("return_mean", float(np.mean(self.returns))),
+                                ("return_std", float(np.std(self.returns))),
+                                ("episodes", len(self.returns))):
+                if getattr(self, name) is None:
+                    object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
 class StoredTrial:
     """One row of the store's trials table as the run reads it: the ``config`` column is the trial's
     ``Trial.to_json()`` (``qarl_bench.suite.plan.Trial.from_json`` makes it a Trial again)."""
@@ -379,7 +412,7 @@ class Store:
             return {}
         return {r[0]: r[1] for r in rows}
 
-    def add_evaluation(self, trial_id: str, row: Any) -> None:
+    def add_evaluation(self, trial_id: str, row: EvalRow) -> None:
         returns = [float(r) for r in row.returns]
         with self.db:
             self.db.execute(

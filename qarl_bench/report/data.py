@@ -18,7 +18,7 @@ import numpy as np
 from qarl_bench.errors import UserError
 from qarl_bench.run.evaluation import KINDS
 from qarl_bench.run.invocations import read as read_invocations
-from qarl_bench.store import RunFolder, Store
+from qarl_bench.store import EvalRow, RunFolder, Store
 
 # keys under which a run's meta carries its invocations (run.invocations), beside the stored meta
 INVOCATIONS, TRIAL_INVOCATIONS = "invocations (recorded)", "trial invocations (recorded)"
@@ -50,21 +50,6 @@ class TrialRecord:
 
 
 @dataclass(frozen=True)
-class EvalRecord:
-    trial_id: str
-    kind: str
-    point: int
-    parameter_1: str | None
-    value_1: float | None
-    parameter_2: str | None
-    value_2: float | None
-    returns: tuple[float, ...]
-    return_mean: float
-    return_std: float
-    episodes: int
-
-
-@dataclass(frozen=True)
 class CurvePoint:
     trial_id: str
     iteration: int
@@ -79,12 +64,12 @@ class ReportData:
 
     runs: list[tuple[str, dict[str, Any]]]  # (run name, meta)
     trials: list[TrialRecord]
-    evaluations: dict[str, list[EvalRecord]]  # trial id -> its rows, in kind then point order
+    evaluations: dict[str, list[EvalRow]]  # trial id -> its rows, in kind then point order
     curves: dict[str, list[CurvePoint]]  # trial id -> its points, by metric then iteration
     reference: str = "sac"
     train_wall: dict[str, float] = field(default_factory=dict)  # trial id -> last curve point's wall s
     _groups: dict[tuple[str, str], list[TrialRecord]] = field(default_factory=dict, repr=False)
-    _by_kind: dict[tuple[str, str], list[EvalRecord]] = field(default_factory=dict, repr=False)
+    _by_kind: dict[tuple[str, str], list[EvalRow]] = field(default_factory=dict, repr=False)
     _grids: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict,
                                                                          repr=False)
 
@@ -94,7 +79,7 @@ class ReportData:
             if t.done:
                 groups[(t.environment, t.algorithm)].append(t)
         self._groups = dict(groups)
-        by_kind: dict[tuple[str, str], list[EvalRecord]] = defaultdict(list)
+        by_kind: dict[tuple[str, str], list[EvalRow]] = defaultdict(list)
         for trial_id, rows in self.evaluations.items():
             for r in rows:
                 by_kind[(trial_id, r.kind)].append(r)
@@ -116,7 +101,7 @@ class ReportData:
     def missing(self) -> list[TrialRecord]:
         return [t for t in self.trials if not t.done]
 
-    def rows(self, trial: TrialRecord, kind: str) -> list[EvalRecord]:
+    def rows(self, trial: TrialRecord, kind: str) -> list[EvalRow]:
         return self._by_kind.get((trial.id, kind), [])
 
     def parameters(self, environment: str, kind: str = "sweep") -> list[str]:
@@ -304,7 +289,7 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
             if r["trial_id"] not in fresh:
                 continue
             mean, std = (cell.number("evaluations", r, c) for c in ("return_mean", "return_std"))
-            evaluations.setdefault(r["trial_id"], []).append(EvalRecord(
+            evaluations.setdefault(r["trial_id"], []).append(EvalRow(
                 trial_id=r["trial_id"], kind=cell.text("evaluations", r, "kind") or "",
                 point=cell.integer("evaluations", r, "point"),
                 parameter_1=cell.text("evaluations", r, "parameter_1"),

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from qarl_bench.errors import UserError
-from qarl_bench.store import RunFolder, Store
+from qarl_bench.store import EvalRow, RunFolder, Store
 
 
 class _Planned:
@@ -32,17 +32,15 @@ class _Planned:
         return self._config
 
 
-class _Row:
-    def __init__(self, row: dict[str, str]):
-        self.kind, self.point = row["evaluation"], int(row["point"])
-        self.parameter_1 = row["parameter_1"] or None
-        self.value_1 = float(row["value_1"]) if row["value_1"] else None
-        self.parameter_2 = row["parameter_2"] or None
-        self.value_2 = float(row["value_2"]) if row["value_2"] else None
-        self.returns: list[float] = []  # not in results.csv
-        self.return_mean = float(row["return_mean"]) if row["return_mean"] else None
-        self.return_std = float(row["return_std"]) if row["return_std"] else None
-        self.episodes = int(row["episodes"]) if row["episodes"] else 0
+def _row(row: dict[str, str]) -> EvalRow:
+    return EvalRow(
+        row["evaluation"], int(row["point"]), row["parameter_1"] or None,
+        float(row["value_1"]) if row["value_1"] else None, row["parameter_2"] or None,
+        float(row["value_2"]) if row["value_2"] else None,
+        (),  # the returns are not in results.csv
+        return_mean=float(row["return_mean"]) if row["return_mean"] else None,
+        return_std=float(row["return_std"]) if row["return_std"] else None,
+        episodes=int(row["episodes"]) if row["episodes"] else 0)
 
 
 def _planned_configs(manifest: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -91,7 +89,7 @@ def rebuild(report_dir: Path, run_dir: Path) -> dict[str, int]:
             if r["status"] in ("done", "failed"):
                 store.finish(tid, r["status"] == "done", None, {})
         for row in rows:
-            store.add_evaluation(row["trial_id"], _Row(row))
+            store.add_evaluation(row["trial_id"], _row(row))
         with store.db:  # finish() stamps the time of this rebuild: not the trial's
             store.db.execute("UPDATE trials SET finished = NULL")
     finally:

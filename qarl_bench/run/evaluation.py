@@ -9,12 +9,12 @@ between algorithms are paired. Perturbed model values are always restored, even 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from qarl_bench.api import Agent, EnvFactory, EnvironmentDecl, Policy, TwoPlayerEnv
 from qarl_bench.run.rollout import run_episodes
+from qarl_bench.store import EvalRow
 from qarl_bench.suite.points import Point, plan_points, threat_best_response
 from qarl_bench.suite.schema import BestResponseConfig, EvaluationConfig
 from qarl_bench.suite.threats import threat_label
@@ -37,32 +37,6 @@ SEED_STREAMS = {
 }
 """Each kind's episode-seed stream: fixed numbers, never positions in a list (0-5 are the positions
 the first kinds had in KINDS, so stored episodes keep their seeds); a new kind takes a new number."""
-
-
-@dataclass(frozen=True)
-class EvalRow:
-    """One evaluation point of one seed: the episode returns and where in parameter space they were."""
-
-    kind: str
-    point: int
-    parameter_1: str | None
-    value_1: float | None
-    parameter_2: str | None
-    value_2: float | None
-    returns: tuple[float, ...]
-
-    @property
-    def episodes(self) -> int:
-        return len(self.returns)
-
-    @property
-    def return_mean(self) -> float:
-        return float(np.mean(self.returns))
-
-    @property
-    def return_std(self) -> float:
-        """Population standard deviation over the episodes (0 for one episode)."""
-        return float(np.std(self.returns))
 
 
 def _row(point: Point, returns: Sequence[float], cfg: EvaluationConfig | None = None) -> EvalRow:

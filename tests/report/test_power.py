@@ -10,8 +10,9 @@ from scipy.stats import norm
 from qarl_bench.report import ReportConfig
 from qarl_bench.report import aggregate as agg
 from qarl_bench.report.context import ReportContext
-from qarl_bench.report.data import CurvePoint, EvalRecord, ReportData, TrialRecord
+from qarl_bench.report.data import CurvePoint, ReportData, TrialRecord
 from qarl_bench.report.power import section
+from qarl_bench.store import EvalRow
 
 
 @pytest.mark.parametrize("n", [10, 20])
@@ -50,8 +51,8 @@ def _ctx(curve_slope: float):
             tid = f"{alg}-{seed}"
             trials.append(TrialRecord(tid, "mujoco", "repro", "cartpole-balance", alg, "", seed,
                                       "done", None, None, None, None, "run"))
-            evaluations[tid] = [EvalRecord(tid, "nominal", 0, None, None, None, None, (),
-                                           base + 20.0 * seed, 0.0, 1)]
+            evaluations[tid] = [EvalRow("nominal", 0, None, None, None, None, (),
+                                        base + 20.0 * seed, 0.0, 1, trial_id=tid)]
             curves[tid] = [CurvePoint(tid, it, None, "return/nominal", 10.0 + curve_slope * it)
                            for it in range(9)]
     manifest = {"suite_file": "nowhere.yaml", "profile": "repro"}

@@ -232,7 +232,7 @@ def test_a_store_written_by_the_run_store_module(tmp_path, registry):
     store_module = pytest.importorskip("qarl_bench.store")
     from types import SimpleNamespace
 
-    from qarl_bench.run.evaluation import EvalRow
+    from qarl_bench.store import EvalRow
 
     store = store_module.Store(tmp_path / "run" / "results.sqlite")
     trials = [SimpleNamespace(id=f"t{s}", suite="s", profile="p", env_id="cartpole-swingup",

@@ -7,8 +7,9 @@ import pytest
 
 from qarl_bench.report import ReportConfig
 from qarl_bench.report.context import ReportContext
-from qarl_bench.report.data import EvalRecord, ReportData, TrialRecord
+from qarl_bench.report.data import ReportData, TrialRecord
 from qarl_bench.report.strength import pushes, strength_table
+from qarl_bench.store import EvalRow
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,7 @@ def _ctx(config, kinds):
         tid = f"sac-{seed}"
         trials.append(TrialRecord(tid, "mujoco", "repro", "cartpole-balance", "sac", "", seed,
                                   "done", None, None, None, None, "run", config=config))
-        evaluations[tid] = [EvalRecord(tid, kind, 0, None, None, None, None, (), v + seed, 0.0, 1)
+        evaluations[tid] = [EvalRow(kind, 0, None, None, None, None, (), v + seed, 0.0, 1, trial_id=tid)
                             for kind, v in {"nominal": 400.0, **kinds}.items()]
     data = ReportData([("run", {})], trials, evaluations, {})
     return ReportContext(data, ReportConfig(), None, {})
@@ -56,7 +57,7 @@ def test_without_random_rows_the_bound_alone(cartpole_config):
 def test_a_threat_evaluation_that_names_random_in_its_parameter_is_found(cartpole_config):
     ctx = _ctx(cartpole_config, {})
     for tid, rows in ctx.data.evaluations.items():
-        rows.append(EvalRecord(tid, "threat", 0, "random", None, None, None, (), 250.0, 0.0, 1))
+        rows.append(EvalRow("threat", 0, "random", None, None, None, (), 250.0, 0.0, 1, trial_id=tid))
     ctx.data.__post_init__()
     table = strength_table(ctx)
     assert table.columns[-1] == "threat random" and table.rows[0][3].startswith("250.0 (")

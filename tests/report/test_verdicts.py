@@ -7,7 +7,7 @@ import pytest
 
 from qarl_bench.report import ReportConfig
 from qarl_bench.report.context import ReportContext
-from qarl_bench.report.data import EvalRecord, ReportData, TrialRecord
+from qarl_bench.report.data import ReportData, TrialRecord
 from qarl_bench.report.verdicts import (
     CANNOT_TELL,
     NOT_AT_BUDGET,
@@ -16,6 +16,7 @@ from qarl_bench.report.verdicts import (
     section,
     verdicts,
 )
+from qarl_bench.store import EvalRow
 
 BUDGET = {"iterations": 12, "episodes_per_phase": 5, "horizon": 500}
 PAPER = {"iterations": 200, "episodes_per_phase": 5, "horizon": 500}
@@ -29,7 +30,7 @@ def context(nominal: dict[str, list[float]], profile="repro", paper_tasks=16, co
             trials.append(TrialRecord(tid, "mujoco", profile, "cartpole-balance", alg, "", seed,
                                       "done", None, None, None, None, "run",
                                       config={"budget": BUDGET if profile != "paper" else PAPER}))
-            evaluations[tid] = [EvalRecord(tid, "nominal", 0, None, None, None, None, (), v, 0.0, 1)]
+            evaluations[tid] = [EvalRow("nominal", 0, None, None, None, None, (), v, 0.0, 1, trial_id=tid)]
     manifest = {"profile": profile, "profile_budgets": {
         "paper": {"seeds": 5, "budget": PAPER, "tasks": paper_tasks}}}
     data = ReportData([("run", {"manifest": manifest})], trials, evaluations, {})
