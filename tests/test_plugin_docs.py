@@ -128,7 +128,8 @@ def test_the_plan_and_trial_fields_are_listed():
 
     text = DOC.read_text()
     names = {f.name for cls in (Plan, Trial, Problem) for f in dataclasses.fields(cls)}
-    missing = sorted(n for n in names | {"id", "group_key", "env_id", "problems"} if f"`{n}`" not in text)
+    names |= {"id", "group_key", "env_id", "horizon", "problems"}
+    missing = sorted(n for n in names if f"`{n}`" not in text)
     assert not missing, f"docs/plugins.md does not list {missing}"
 
 
