@@ -134,7 +134,12 @@ class Trial:
                 report=ReportConfig.model_validate(config.get("report", {})),
             )
         except (KeyError, TypeError, ValidationError) as exc:
-            what = f"lacks {exc}" if isinstance(exc, KeyError) else f"does not read ({exc})"
+            if isinstance(exc, ValidationError):
+                first = exc.errors()[0]
+                where = ".".join(map(str, first["loc"]))
+                what = f"does not read ({exc.title}: {where}: {first['msg']})"
+            else:
+                what = f"lacks {exc}" if isinstance(exc, KeyError) else f"does not read ({exc})"
             raise UserError(f"trial {config.get('id', '?')}: its stored configuration {what}; use "
                             "the version that ran it") from None
         if trial.id != config["id"]:

@@ -1,10 +1,15 @@
 """Trials are frozen, expanded environments x algorithms x seeds, with ids stable across processes."""
 
+import json
 import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from qarl_bench.cli import main
+from qarl_bench.errors import UserError
+from qarl_bench.suite.plan import Trial
 from qarl_bench.suite.resolve import resolve_file
 
 SUITE = textwrap.dedent("""
@@ -71,3 +76,22 @@ def test_plan_prints_table_and_estimate(tmp_path, capsys):
     assert main(["plan", str(write(tmp_path))]) == 0
     out = capsys.readouterr().out
     assert "10 trials" in out and "env steps" in out
+
+
+def test_a_stored_configuration_reads_back_typed_or_says_why_in_one_line(tmp_path):
+    text = SUITE.replace("budget: {iterations: 2, episodes_per_phase: 1, horizon: 20}",
+                         "budget: {iterations: 2, episodes_per_phase: 1, horizon: 20}\n"
+                         "evaluation: {episodes: 3, grid: false}")
+    trial = resolve_file(write(tmp_path, text)).trials[0]
+    assert (trial.budget.iterations, trial.horizon, trial.evaluation.episodes) == (2, 20, 3)
+    stored = json.loads(json.dumps(trial.to_json(), sort_keys=True))
+    assert stored["evaluation"]["episodes"] == 3 and stored["budget"]["horizon"] == 20
+    back = Trial.from_json(stored)
+    assert back == trial and back.evaluation_id == trial.evaluation_id
+    for broken, words in (({**stored, "evaluation": {**stored["evaluation"], "episodes": 0}},
+                           "EvaluationConfig: episodes: Input should be greater than 0"),
+                          ({k: v for k, v in stored.items() if k != "budget"}, "lacks 'budget'"),
+                          ({**stored, "seed": 99}, "no longer gives its id")):
+        with pytest.raises(UserError) as caught:
+            Trial.from_json(broken)
+        assert words in str(caught.value) and "\n" not in str(caught.value), str(caught.value)
