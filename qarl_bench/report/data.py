@@ -178,11 +178,6 @@ def _meta_value(text: str | None) -> Any:
         return text
 
 
-def _config(text: str | None) -> dict[str, Any]:
-    value = _meta_value(text)
-    return value if isinstance(value, dict) else {}
-
-
 def _run_name(run_dir: Path) -> str:
     path = Path(run_dir)
     return path.parent.name if path.is_file() else path.resolve().name
@@ -249,6 +244,7 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
         try:
             meta = {r["key"]: _meta_value(r["value"]) for r in store.rows("meta")}
             t_rows, e_rows, c_rows = store.rows("trials"), store.rows("evaluations"), store.rows("curves")
+            configs = {i: r.config for i, r in store.trial_records(strict=False).items()}
             # run.invocations: empty lists for a store from before invocations were recorded
             meta[INVOCATIONS], meta[TRIAL_INVOCATIONS] = read_invocations(store.db)
         except sqlite3.DatabaseError as exc:
@@ -277,7 +273,7 @@ def load(run_dirs: list[Path], reference: str = "sac") -> ReportData:
                 wall_s=cell.number("trials", r, "wall_s"), run=name,
                 started=cell.number("trials", r, "started"),
                 finished=cell.number("trials", r, "finished"),
-                cpu_s=cell.number("trials", r, "cpu_s"), config=_config(r["config"]))
+                cpu_s=cell.number("trials", r, "cpu_s"), config=configs.get(r["id"], {}))
             known = trials.get(rec.id)
             if known is None or (not known.done and rec.done):
                 trials[rec.id] = rec
