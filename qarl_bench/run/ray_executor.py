@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 from qarl_bench.api import STORED_EVENTS, GroupResult, LogEvent, OnEvent, ProgressEvent, Work
 from qarl_bench.errors import UserError
+from qarl_bench.store import RunFolder
 
 if TYPE_CHECKING:
     from qarl_bench.api import Event, GroupJob
@@ -87,8 +88,8 @@ def replay_bytes(job: GroupJob) -> int:
     size = getattr(algorithm.params.model_validate(first.params), "buffer_size", None)
     if size is None:
         return 0
-    horizon = first.environment.horizon or first.budget["horizon"]
-    capacity = min(size, first.budget["iterations"] * first.budget["episodes_per_phase"] * horizon)
+    horizon = first.horizon
+    capacity = min(size, first.budget.iterations * first.budget.episodes_per_phase * horizon)
     spec = _spec(first, horizon, registry)
     obs = spec.obs_dim + 1  # the curriculum value some algorithms append to the observation
     players = [spec.protagonist_action_dim]
@@ -163,7 +164,7 @@ def _group_task(job: GroupJob, work: Work, events, token: str) -> GroupResult:
         return _failed(job, problem)
     host, pid = socket.gethostname(), os.getpid()
     job.folder.mkdir(parents=True, exist_ok=True)
-    with open(job.folder / "log.txt", "a") as log:
+    with open(job.folder / RunFolder.LOG, "a") as log:
         log.write(f"ray worker on {host}, pid {pid}\n")
     sent: list[Event] = []  # what this attempt emitted, for the result if the queue dies
     queue_alive = [True]

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from qarl_bench.errors import UserError
+from qarl_bench.store import RunFolder
 
 if TYPE_CHECKING:
     from qarl_bench.registry import Registry
@@ -56,31 +57,30 @@ class Video:
 
 def _groups(run_dir: Path, wanted: Sequence[str] | None) -> list[tuple[list[Any], set[str]]]:
     """Finished trial groups (members in training order) and which of their trials to film."""
-    from qarl_bench.store import Store
-
-    store = Store(run_dir / "results.sqlite", readonly=True)
+    run = RunFolder(run_dir)
+    store = run.open_store(readonly=True)
     try:
-        rows = [r for r in store.rows("trials") if r["status"] == "done"]
+        rows = store.trial_records(status="done")
     finally:
         store.close()
-    known = {r["id"] for r in rows}
+    known = set(rows)
     for tid in wanted or ():
         if tid not in known:
             raise UserError(f"{run_dir}: no finished trial {tid!r}")
     from qarl_bench.suite.plan import Trial
 
     by_group: dict[str, list[Any]] = {}
-    for r in rows:
-        marker = run_dir / "trials" / r["id"] / "group.txt"
-        if not marker.exists():
+    for r in rows.values():
+        group = run.group_of(r.id)
+        if group is None:
             continue
-        trial = replace(Trial.from_json(json.loads(r["config"])), device="cpu")  # filmed on the CPU
-        by_group.setdefault(marker.read_text().strip(), []).append(trial)
+        trial = replace(Trial.from_json(r.config), device="cpu")  # filmed on the CPU
+        by_group.setdefault(group, []).append(trial)
     out = []
     for gid, members in sorted(by_group.items()):
         members.sort(key=lambda t: t.seed)  # the plan expands seeds in ascending order
         film_ids = {t.id for t in members if not wanted or t.id in wanted}
-        if film_ids and (run_dir / "groups" / gid / "checkpoint.pt").exists():
+        if film_ids and run.checkpoint(gid).exists():
             out.append((members, film_ids))
     return out
 
@@ -167,7 +167,7 @@ def film(run_dir: Path, out: Path, trial_ids: Sequence[str] | None = None, episo
     trials' environments and algorithms come from."""
     import mujoco
 
-    from qarl_bench.run.evaluation import EvaluationConfig, episode_seeds
+    from qarl_bench.run.evaluation import episode_seeds
     from qarl_bench.run.worker import _load, build_agent
 
     run_dir, out = Path(run_dir), Path(out)
@@ -181,8 +181,8 @@ def film(run_dir: Path, out: Path, trial_ids: Sequence[str] | None = None, episo
     videos: list[Video] = []
     for members, film_ids in groups:
         agent, make_env, _ = build_agent(members, registry=registry)
-        agent.load_state_dict(_load(run_dir / "groups" / _group_id(members) / "checkpoint.pt")["agent"])
-        cfg = EvaluationConfig.model_validate(members[0].evaluation)
+        agent.load_state_dict(_load(RunFolder(run_dir).checkpoint(_group_id(members)))["agent"])
+        cfg = members[0].evaluation
         envs = [make_env() for _ in members]
         try:
             renderer, option, camera = _renderer(envs[0], height, width)

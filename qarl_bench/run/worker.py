@@ -16,7 +16,7 @@ import math
 import os
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache, partial
 from pathlib import Path
 from typing import Any
@@ -25,7 +25,6 @@ import numpy as np
 
 from qarl_bench.api import (
     AgentContext,
-    Budget,
     CurriculumContext,
     CurveEvent,
     DigestEvent,
@@ -38,6 +37,7 @@ from qarl_bench.api import (
 from qarl_bench.errors import StorageError, is_storage_error
 from qarl_bench.registry import Registry, build_registry
 from qarl_bench.run.rollout import run_episodes
+from qarl_bench.store import RunFolder
 from qarl_bench.suite.plan import Trial, digest
 
 Emit = OnEvent
@@ -66,19 +66,11 @@ class GroupJob:
 
     @property
     def folder(self) -> Path:
-        return self.run_dir / "groups" / self.id
+        return RunFolder(self.run_dir).group(self.id)
 
 
 def group_id(trials: list[Trial]) -> str:
     return digest(sorted(t.id for t in trials))
-
-
-def _evaluation_module():
-    try:
-        from qarl_bench.run import evaluation
-    except ImportError:  # pragma: no cover - the module is part of the package
-        return None
-    return evaluation
 
 
 @cache
@@ -94,19 +86,14 @@ def build_agent(trials: list[Trial], threads: int = 1, *, registry: Registry):
     first = trials[0]
     decl = first.environment
     env_component = registry.get("environment", decl.component)
-    horizon = decl.horizon or first.budget["horizon"]
+    horizon = first.horizon
     make_env = partial(env_component.build, decl, horizon)
     probe = make_env()
     spec = probe.spec
     probe.close()
     algorithm = registry.get("algorithm", first.algorithm)
     params = algorithm.params.model_validate(first.params)
-    budget = Budget(
-        iterations=first.budget["iterations"],
-        episodes_per_phase=first.budget["episodes_per_phase"],
-        horizon=horizon,
-        checkpoint_every=first.budget["checkpoint_every"],
-    )
+    budget = replace(first.budget, horizon=horizon)  # the horizon the trial plays
     curriculum = None
     if first.curriculum:
         ccomp = registry.get("curriculum", first.curriculum)
@@ -186,10 +173,7 @@ def _from_row(row) -> CurveEvent | DigestEvent:
 
 
 def _curve_seeds(evaluation, cfg, iteration: int, k: int, n: int) -> np.ndarray:
-    if evaluation is not None and hasattr(evaluation, "episode_seeds"):
-        seeds = evaluation.episode_seeds(cfg, "curve", iteration, n)
-    else:
-        seeds = np.random.default_rng([10**6, iteration]).integers(0, 2**31, n)
+    seeds = evaluation.episode_seeds(cfg, "curve", iteration, n)
     return np.tile(np.asarray(seeds, dtype=np.int64), (k, 1))
 
 
@@ -274,7 +258,7 @@ def run_group(job: GroupJob, emit: Emit) -> GroupResult:
     counted(ProgressEvent(job.id, "starting"))
     try:
         job.folder.mkdir(parents=True, exist_ok=True)
-        handler = _LogFile(job.folder / "log.txt")
+        handler = _LogFile(job.folder / RunFolder.LOG)
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
         log.addHandler(handler)
         import torch
@@ -307,13 +291,14 @@ def _train_and_evaluate(job: GroupJob, registry: Registry, emit: Emit, log: logg
     trials = job.trials
     first = trials[0]
     k = len(trials)
-    evaluation = _evaluation_module()
-    cfg = evaluation.EvaluationConfig.model_validate(first.evaluation) if evaluation else None
+    from qarl_bench.run import evaluation
+
+    cfg = first.evaluation
     agent, make_env, spec = build_agent(trials, job.threads, registry=registry)
     _log_observation_std(first.environment, make_env, log)
-    checkpoint = job.folder / "checkpoint.pt"
-    iterations = first.budget["iterations"]
-    every = first.budget["checkpoint_every"]
+    checkpoint = job.folder / RunFolder.CHECKPOINT
+    iterations = first.budget.iterations
+    every = first.budget.checkpoint_every
     start, wall_offset, cpu_offset = 0, 0.0, 0.0
     sent: list = []  # every curve and digest event so far: checkpoints keep them, a resume resends
     state = _load(checkpoint)
@@ -339,8 +324,8 @@ def _train_and_evaluate(job: GroupJob, registry: Registry, emit: Emit, log: logg
         raise RuntimeError("training is marked finished but its checkpoint is missing")
     t0, cpu0 = time.perf_counter(), time.process_time()
     curve_envs = [make_env() for _ in trials]
-    curve_episodes = cfg.curve_episodes if cfg is not None else 2
-    deterministic = cfg.deterministic if cfg is not None else True
+    curve_episodes = cfg.curve_episodes
+    deterministic = cfg.deterministic
     last_steps, last_time = None, time.perf_counter()
     for it in range(start, min(iterations, job.stop_after or iterations)):
         records = agent.train_iteration(it)
@@ -380,7 +365,7 @@ def _train_and_evaluate(job: GroupJob, registry: Registry, emit: Emit, log: logg
     for env in curve_envs:
         env.close()
     evaluated: list[set[tuple[str, int]]] = [set() for _ in trials]
-    if evaluation is not None and cfg is not None and job.stop_after is None:
+    if job.stop_after is None:
         emit(ProgressEvent(job.id, "evaluate"))
         skip = frozenset.intersection(*[frozenset(job.done_points.get(t.id, set())) for t in trials])
         trainer = _best_response_trainer(trials, cfg)
@@ -412,7 +397,7 @@ def threat_factories(trials: list[Trial], cfg, registry: Registry,
     first = trials[0]
     decl = first.environment
     component = registry.get("environment", decl.component)
-    horizon = decl.horizon or first.budget["horizon"]
+    horizon = first.horizon
     factories = []
     for entry in cfg.threats:
         threat = threat_environment(entry, decl)
