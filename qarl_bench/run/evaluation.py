@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qarl_bench.api import Agent, EnvFactory, EnvironmentDecl, Policy, TwoPlayerEnv
-from qarl_bench.run.rollout import run_episodes
+from qarl_bench.run.rollout import batched, run_episodes, run_episodes_batched
 from qarl_bench.suite.points import (
     Point,
     count_points,
@@ -130,23 +130,32 @@ def episode_seeds(cfg: EvaluationConfig, kind: str, point: int, n_episodes: int)
 
 
 def _play(
-    envs: list[TwoPlayerEnv],
+    envs: list[TwoPlayerEnv] | list[list[TwoPlayerEnv]],
     protagonist: Policy,
     adversary: Policy | None,
     point: Point,
     cfg: EvaluationConfig,
 ) -> np.ndarray:
-    """Returns (K, episodes) of one point; the perturbation is undone even when an episode fails."""
+    """Returns (K, episodes) of one point; the perturbation is undone even when an episode fails.
+
+    ``envs``: K environments, or K rows of ``cfg.batch_width`` (at most ``cfg.episodes``) for the
+    batched evaluation."""
+    grid = isinstance(envs[0], list)
     seeds = np.tile(episode_seeds(cfg, point.kind, point.point, cfg.episodes), (len(envs), 1))
+    flat = [env for row in envs for env in row] if grid else envs
     perturbation = dict(point.perturbation)
     try:
         if perturbation:
-            for env in envs:
+            for env in flat:
                 env.perturb(perturbation)
+        if grid:
+            assert cfg.batch_width is not None
+            return run_episodes_batched(envs, protagonist, adversary, seeds, cfg.batch_width,
+                                        cfg.deterministic)
         return run_episodes(envs, protagonist, adversary, seeds, cfg.deterministic)
     finally:
         if perturbation:
-            for env in envs:
+            for env in flat:
                 env.restore()
 
 
@@ -187,6 +196,15 @@ def evaluate(
         return
     protagonist = agent.protagonist()
     envs = [make_env() for _ in range(k)]
+    # The batched evaluation's K rows of environments (each row starts with its seed's own), made
+    # when the first batched point comes; min(W, episodes) per row, since a slot beyond the episode
+    # count would play nothing.
+    slots = min(cfg.batch_width or 1, cfg.episodes)
+    rows: list[list[TwoPlayerEnv]] = []
+
+    def batch_rows(factory: EnvFactory, own: list[TwoPlayerEnv]) -> list[list[TwoPlayerEnv]]:
+        return [[env] + [factory() for _ in range(slots - 1)] for env in own]
+
     try:
         for point in points:
             player, opponent = protagonist, None
@@ -195,23 +213,33 @@ def evaluate(
             elif point.kind == "best_response":
                 assert train_best_response is not None and cfg.best_response is not None
                 opponent = train_best_response(agent, make_env, cfg.best_response)
+            batch = cfg.batch_width is not None and batched(player) and batched(opponent)
             if point.kind in THREAT_KINDS:
                 factory = threat_envs[point.point]
-                played = [factory() for _ in range(k)]
+                played_rows = [[factory()] for _ in range(k)]
                 try:
-                    if point.kind == "threat_random":
-                        played = [UniformAdversaryEnv(env) for env in played]
-                    else:
+                    if point.kind == "threat_best_response":
                         assert train_best_response is not None
                         opponent = train_best_response(agent, factory, threat_best_response(cfg))
-                    returns = _play(played, protagonist, opponent, point, cfg)
+                        batch = cfg.batch_width is not None and batched(player) and batched(opponent)
+                    if batch:
+                        played_rows = batch_rows(factory, [row[0] for row in played_rows])
+                    if point.kind == "threat_random":
+                        played_rows = [[UniformAdversaryEnv(env) for env in row] for row in played_rows]
+                    returns = _play(played_rows if batch else [row[0] for row in played_rows],
+                                    player, opponent, point, cfg)
                 finally:
-                    for env in played:
-                        env.close()
+                    for row in played_rows:
+                        for env in row:
+                            env.close()
+            elif batch:
+                if not rows:
+                    rows = batch_rows(make_env, envs)
+                returns = _play(rows, player, opponent, point, cfg)
             else:
                 returns = _play(envs, player, opponent, point, cfg)
             for i in range(k):
                 yield i, _row(point, returns[i], cfg)
     finally:
-        for env in envs:
+        for env in envs + [env for row in rows for env in row[1:]]:
             env.close()

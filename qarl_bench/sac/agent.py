@@ -19,6 +19,7 @@ import torch
 from qarl_bench.api import Agent, AgentContext
 from qarl_bench.sac.engine import ActionTransform, PhaseResult, run_phase
 from qarl_bench.sac.learner import SAC
+from qarl_bench.sac.nets import LOG_STD_MAX, LOG_STD_MIN, TanhGaussianActor
 from qarl_bench.sac.params import SACParams
 from qarl_bench.sac.seeding import (
     load_numpy_states,
@@ -46,6 +47,7 @@ class SACPolicy:
         extra: Callable[[], np.ndarray | None] = lambda: None,
     ):
         self.player, self.generators, self.extra = player, generators, extra
+        self._noise: dict[tuple[int, int], tuple] = {}  # act_batch's per-slot episode streams
 
     def act(self, obs: np.ndarray, deterministic: bool) -> np.ndarray:
         values = self.extra()
@@ -56,6 +58,54 @@ class SACPolicy:
         if not deterministic:
             noise = per_seed_randn(self.generators, (self.player.act_dim,), self.player.device)
         return self.player.act(x, noise).cpu().numpy().astype(np.float64)
+
+    @property
+    def batchable(self) -> bool:
+        """Whether ``act_batch`` can play this player: a SAC player with its squashed Gaussian actor
+        (MixedNE-LD's deterministic actors keep the unbatched evaluation)."""
+        return isinstance(self.player, SAC) and isinstance(self.player.actor, TanhGaussianActor)
+
+    def act_batch(self, obs: np.ndarray, deterministic: bool, episodes: np.ndarray,
+                  steps: np.ndarray) -> np.ndarray:
+        """obs (K, W, O) -> actions (K, W, A) through one (K, W, .) product per layer (the batched
+        evaluation). Stochastic noise comes from each row's own stream, keyed by this policy's
+        per-seed evaluation stream and the row's episode seed, indexed by its step: a row's actions
+        depend on nothing else, and the policy's sequential streams are left untouched."""
+        values = self.extra()
+        if values is not None:
+            column = np.broadcast_to(np.asarray(values, dtype=np.float64)[:, None, None],
+                                     (*obs.shape[:2], 1))
+            obs = np.concatenate([obs, column], axis=2)
+        player = self.player
+        x = torch.as_tensor(obs, dtype=torch.float32, device=player.device)
+        with torch.no_grad(), player.autocast():
+            mean, log_std = player.actor.net(x).float().split(player.act_dim, dim=-1)
+        if deterministic:
+            return torch.tanh(mean).cpu().numpy().astype(np.float64)
+        noise = torch.as_tensor(self._episode_noise(episodes, steps), device=player.device)
+        std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp_()
+        return std.mul_(noise).add_(mean).tanh_().cpu().numpy().astype(np.float64)
+
+    _NOISE_CHUNK = 1024  # steps of one episode's noise drawn at a time
+
+    def _episode_noise(self, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """(K, W, A) standard normal noise: row (k, w) is step ``steps[k, w]`` of the stream seeded
+        by (seed k's evaluation stream, episode ``episodes[k, w]``); padded rows (-1) get zeros."""
+        cache = self._noise
+        out = np.zeros((*episodes.shape, self.player.act_dim), dtype=np.float32)
+        for k, w in zip(*np.nonzero(episodes >= 0), strict=True):
+            key = (int(self.generators[k].initial_seed()), int(episodes[k, w]))
+            entry = cache.get((k, w))
+            if entry is None or entry[0] != key:
+                entry = (key, np.random.default_rng(list(key)), [])
+                cache[k, w] = entry
+            _, rng, blocks = entry
+            t = int(steps[k, w])
+            while t >= len(blocks) * self._NOISE_CHUNK:
+                blocks.append(rng.standard_normal((self._NOISE_CHUNK, self.player.act_dim),
+                                                  dtype=np.float32))
+            out[k, w] = blocks[t // self._NOISE_CHUNK][t % self._NOISE_CHUNK]
+        return out
 
 
 def _prefixed(logs: dict[str, float], role: str) -> dict[str, float]:

@@ -239,6 +239,14 @@ class EvaluationConfig(Params):
         "declaration, e.g. [force, {kind: action, mode: noisy, alpha: 0.1}, observation]; one "
         "entry per kind (docs/threat-models.md)"
     )
+    batch_width: PositiveInt | None = added_option(
+        None, "evaluate W episodes of each seed at once, the policy called on all K x W rows per "
+        "step (finished slots padded), so an episode's numbers do not depend on the others; "
+        "unset: one episode per seed at a time. Changes numbers (a W-row product rounds otherwise "
+        "than one row, and stochastic noise comes from each episode's own stream). Points whose "
+        "policies have no batched act (MixedNE-LD's, CAT's attacked protagonist, random) play "
+        "unbatched", le=1024,
+    )
 
     @field_validator("threats")
     @classmethod
