@@ -19,7 +19,10 @@ Measurements (each in processes of its own, one torch thread each, at most ``--j
 - ``paper``: QARL at the paper's settings on cartpole-swingup, K = 1 and K = 8, throughput and
   resident memory over at least 50,000 gradient steps (``speed_paper.py``);
 - ``overhead``: a ``qarl-bench run`` trial against the same agent trained directly, and the
-  curriculum's update time (``speed_overhead.py``).
+  curriculum's update time (``speed_overhead.py``);
+- ``evaluation``: evaluation env steps per CPU-second of a QARL group on cheetah-run, today's loop
+  and the batched one (``evaluation.batch_width`` 8 and 20) alternating in one process, K = 1 and 8
+  (``eval_rate.py``).
 
 All rates are per core: steps summed over the K seeds of a process, per second of that process's CPU
 time (a single-threaded process uses one core); wall-clock rates are kept in the JSON. The printout
@@ -46,7 +49,7 @@ sys.path.insert(0, str(HERE))
 from speed_common import SB3_MISSING, parse_result  # noqa: E402
 from speed_paper import AUTHORS_STEPS_PER_S  # noqa: E402
 
-MEASUREMENTS = ("bare", "training", "peer", "paper", "overhead")
+MEASUREMENTS = ("bare", "training", "peer", "paper", "overhead", "evaluation")
 
 
 @dataclass
@@ -95,6 +98,8 @@ def plan(only: set[str], bf16: bool = True) -> list[list[Job]]:
         ]
     if "training" in only:
         throughput += [Job(f"qarl K={k}", "speed_training.py", "qarl", {"k": k}) for k in (1, 8)]
+    if "evaluation" in only:
+        throughput += [Job("evaluation", "eval_rate.py", "rate", {"ks": [1, 8], "widths": [8, 20]})]
     groups = [throughput] if throughput else []
     if "overhead" in only:
         groups.append([Job("framework", "speed_overhead.py", "framework", slots=2),
@@ -275,6 +280,15 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
                      f"(an update every 3rd: mean {cur['mean_update_s'] * 1e3:.0f} ms, longest "
                      f"{cur['max_update_s'] * 1e3:.0f} ms){share}")
 
+    ev = results.get("evaluation")
+    if _ok(ev):
+        lines.append(f"\nevaluation on cheetah-run ({ev['horizon']}-step episodes, nominal and vs the "
+                     "adversary, one process), env steps per CPU-second:")
+        for k, figures in ev["by_k"].items():
+            lines.append(f"  K={k}: " + "  ".join(
+                f"{name} {f['cpu']:.0f}" + ("" if name == "today" else f" ({f['x_today']:.2f} x)")
+                for name, f in figures.items()))
+
     # targets of the speed issue
     def check(name, value, goal, text):
         rows.append((name, text, None if value is None else value >= goal))
@@ -330,6 +344,11 @@ def report(results: dict[str, dict], machine: dict) -> tuple[str, list[tuple[str
     if _ok(cur) and iteration_s:
         share = cur["mean_s_per_iteration"] / iteration_s
         rows.append(("curriculum update < 2%", f"{share:.2%}", share < 0.02))
+    if _ok(ev):
+        for k, figures in ev["by_k"].items():
+            best = max((f["x_today"] for name, f in figures.items() if name != "today"), default=None)
+            check(f"batched evaluation K={k} >= 3x today", best, 3.0,
+                  "-" if best is None else f"{best:.2f} x (widest batch)")
     lines.append("\ntargets:")
     for name, text, ok in rows:
         mark = {True: "met", False: "MISSED", None: "not measured"}[ok]

@@ -226,3 +226,18 @@ def test_missing_sbx_fails_with_the_same_line(monkeypatch, capsys):
     assert "Stable-Baselines3 or SBX is not installed" in capsys.readouterr().err
     with pytest.raises(SystemExit, match="SBX"):
         speed_common.require_sbx()
+
+
+def test_eval_rate_times_today_and_batched_side_by_side_and_judges_3x():
+    import eval_rate
+
+    out = eval_rate.measure_rate(quick=True, ks=[1], widths=[3], episodes=1)
+    figures = out["by_k"]["1"]
+    assert set(figures) == {"today", "W=3"} and out["horizon"] == 50
+    assert figures["W=3"]["env_steps"] == 3 * figures["today"]["env_steps"] > 0
+    assert figures["today"]["x_today"] == 1.0 and figures["W=3"]["cpu"] > 0
+    results = {"evaluation": {"horizon": 500, "by_k": {"8": {
+        "today": {"cpu": 2000.0, "x_today": 1.0}, "W=20": {"cpu": 6400.0, "x_today": 3.2}}}}}
+    text, rows = bench_run.report(results, {"cpu": "test", "cores": 2, "torch": "x", "capability": "x"})
+    assert {name: ok for name, _, ok in rows}["batched evaluation K=8 >= 3x today"] is True
+    assert "K=8: today 2000  W=20 6400 (3.20 x)" in text
