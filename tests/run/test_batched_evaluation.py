@@ -80,3 +80,16 @@ def test_unset_width_is_todays_path_and_leaves_the_dump(group):
     wide = list(evaluate(agent, make_env, decl, cfg.model_copy(update={"batch_width": 4}), 2))
     assert [(i, r.kind, r.point) for i, r in today] == [(i, r.kind, r.point) for i, r in wide]
     assert EvaluationConfig(batch_width=4).model_dump(mode="json")["batch_width"] == 4
+
+
+@pytest.mark.parametrize("deterministic", [True, False], ids=["mean", "stochastic"])
+def test_a_seed_plays_the_same_alone_and_in_a_seed_batch(group, deterministic, tmp_path):
+    agent, make_env, _, envs = group
+    path = tmp_path / "suite.yaml"
+    path.write_text(SUITE)
+    alone, _, _ = build_agent(resolve_file(path).trials[:1])  # seed 0 of the group, K = 1
+    seeds = np.array([[11, 12, 13]])
+    one = run_episodes_batched(envs[:1], alone.protagonist(), alone.adversary(), seeds, WIDTH,
+                               deterministic)
+    both = _returns(group, seeds[0], deterministic)
+    assert np.array_equal(one[0], both[0])
