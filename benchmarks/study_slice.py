@@ -8,7 +8,7 @@ The slice: cheetah-run, every algorithm of the paper profile (``--algorithms`` p
 the paper's networks, batch and budget per iteration, 2 iterations, then the paper's evaluation
 (stochastic, 20 episodes per point, nominal, adversary, sweeps, grid) with ``--points`` values per
 robustness parameter (the profile's 11: a grid of 121 points). Two arms, one after the other, each
-in a fresh run folder under ``--out``:
+in a fresh run folder under ``--out`` (``--parallel``: both at once, under the same load):
 
 - ``today``: the profile as it is;
 - ``new``: ``update: fused`` on every algorithm that takes it and ``evaluation.batch_width`` =
@@ -29,7 +29,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import shutil
 import sqlite3
 import subprocess
@@ -70,25 +69,30 @@ def fused_overrides(base: list[str]) -> list[str]:
     return out
 
 
-def run_arm(name: str, folder: Path, overrides: list[str], jobs: int) -> dict:
+def start_arm(name: str, folder: Path, overrides: list[str], jobs: int) -> subprocess.Popen:
     if folder.exists():
         shutil.rmtree(folder)
     cmd = [sys.executable, "-m", "qarl_bench.cli", "run", str(SUITE), "--profile", "paper",
            "--out", str(folder), "--jobs", str(jobs), "--plain", "--yes"]
     for option in overrides:
         cmd += ["--set", option]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
     print(f"[{name}] {' '.join(cmd)}", flush=True)
     with open(folder.parent / f"{name}.log", "w") as log:
-        code = subprocess.call(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
-                               env={**os.environ, "MUJOCO_GL": "disable"})
+        return subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                env={**os.environ, "MUJOCO_GL": "disable"})
+
+
+def finish_arm(name: str, proc: subprocess.Popen, folder: Path, overrides: list[str],
+               start: float) -> dict:
+    """Wait for the arm's ``qarl-bench run``; its process tree's CPU time from wait4's rusage."""
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
     wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    tree = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    if code != 0:
-        raise SystemExit(f"[{name}] qarl-bench run exited {code}: see {folder.parent / f'{name}.log'}")
-    return {"overrides": overrides, "wall_s": wall, "process_tree_cpu_s": tree, **store_costs(folder)}
+    if proc.returncode != 0:
+        raise SystemExit(f"[{name}] qarl-bench run exited {proc.returncode}: see "
+                         f"{folder.parent / f'{name}.log'}")
+    return {"overrides": overrides, "wall_s": wall,
+            "process_tree_cpu_s": usage.ru_utime + usage.ru_stime, **store_costs(folder)}
 
 
 def store_costs(folder: Path) -> dict:
@@ -123,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--width", type=int, default=None,
                         help="evaluation.batch_width of the new arm (default: --episodes)")
     parser.add_argument("--arms", nargs="+", default=["today", "new"], choices=["today", "new"])
-    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes of each arm")
+    parser.add_argument("--parallel", action="store_true",
+                        help="run the arms at the same time (each with --jobs workers)")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "study-slice")
     parser.add_argument("--json", type=Path, help="write the figures here")
     args = parser.parse_args(argv)
@@ -132,8 +138,16 @@ def main(argv: list[str] | None = None) -> int:
     arms = {"today": base, "new": [*base, *fused_overrides(base), f"evaluation.batch_width={width}"]}
     args.out.mkdir(parents=True, exist_ok=True)
     results = {}
+    if args.parallel:  # every arm at once, each with --jobs workers, under the same load
+        start = time.perf_counter()
+        procs = {name: start_arm(name, args.out / name, arms[name], args.jobs) for name in args.arms}
+        for name, proc in procs.items():
+            results[name] = finish_arm(name, proc, args.out / name, arms[name], start)
     for name in args.arms:
-        results[name] = run_arm(name, args.out / name, arms[name], args.jobs)
+        if not args.parallel:
+            start = time.perf_counter()
+            proc = start_arm(name, args.out / name, arms[name], args.jobs)
+            results[name] = finish_arm(name, proc, args.out / name, arms[name], start)
         r = results[name]
         print(f"[{name}] training {r['training_cpu_s']:.0f} CPU s, evaluation {r['evaluation_cpu_s']:.0f} "
               f"CPU s (groups {r['groups_cpu_s']:.0f}); process tree {r['process_tree_cpu_s']:.0f} CPU s; "
@@ -148,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({
             "slice": {"task": TASK, "seeds": args.seeds, "iterations": args.iterations,
                       "episodes": args.episodes, "points": args.points, "width": width,
-                      "algorithms": args.algorithms or "all", "jobs": args.jobs},
+                      "algorithms": args.algorithms or "all", "jobs": args.jobs,
+                      "parallel": args.parallel},
             "machine": {"cpu": _cpu(), "cores": os.cpu_count(), "load_average": os.getloadavg()},
             "results": results}, indent=1) + "\n")
     return 0
