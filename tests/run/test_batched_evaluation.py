@@ -93,3 +93,17 @@ def test_a_seed_plays_the_same_alone_and_in_a_seed_batch(group, deterministic, t
                                deterministic)
     both = _returns(group, seeds[0], deterministic)
     assert np.array_equal(one[0], both[0])
+
+
+def test_the_width_is_in_the_evaluation_id_and_the_manifest_not_the_training_id(tmp_path):
+    plans = []
+    for name, extra in (("unset", ""), ("set", "evaluation: {batch_width: 4}\n")):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(SUITE + extra)
+        plans.append(resolve_file(path))
+    unset, wide = plans
+    assert [t.id for t in unset.trials] == [t.id for t in wide.trials]  # training untouched
+    assert all(a.evaluation_id != b.evaluation_id for a, b in zip(unset.trials, wide.trials, strict=True))
+    assert "batch_width" not in unset.trials[0].evaluation
+    assert wide.trials[0].evaluation["batch_width"] == 4
+    assert wide.resolved["evaluation"]["batch_width"] == 4  # the manifest's resolved_suite
