@@ -83,9 +83,10 @@ def start_arm(name: str, folder: Path, overrides: list[str], jobs: int) -> subpr
 
 
 def finish_arm(name: str, proc: subprocess.Popen, folder: Path, overrides: list[str],
-               start: float) -> dict:
-    """Wait for the arm's ``qarl-bench run``; its process tree's CPU time from wait4's rusage."""
-    _, status, usage = os.wait4(proc.pid, 0)
+               start: float, waited: tuple | None = None) -> dict:
+    """Wait for the arm's ``qarl-bench run`` (or take ``waited``, its (status, rusage) from an
+    earlier wait4); its process tree's CPU time from wait4's rusage."""
+    status, usage = waited if waited is not None else os.wait4(proc.pid, 0)[1:]
     proc.returncode = os.waitstatus_to_exitcode(status)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
@@ -141,8 +142,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.parallel:  # every arm at once, each with --jobs workers, under the same load
         start = time.perf_counter()
         procs = {name: start_arm(name, args.out / name, arms[name], args.jobs) for name in args.arms}
-        for name, proc in procs.items():
-            results[name] = finish_arm(name, proc, args.out / name, arms[name], start)
+        by_pid = {proc.pid: name for name, proc in procs.items()}
+        while by_pid:  # in the order they end, so that each arm's wall time is its own
+            pid, status, usage = os.wait4(-1, 0)
+            if pid in by_pid:
+                name = by_pid.pop(pid)
+                results[name] = finish_arm(name, procs[name], args.out / name, arms[name], start,
+                                           (status, usage))
     for name in args.arms:
         if not args.parallel:
             start = time.perf_counter()
