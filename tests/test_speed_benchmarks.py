@@ -241,3 +241,20 @@ def test_eval_rate_times_today_and_batched_side_by_side_and_judges_3x():
     text, rows = bench_run.report(results, {"cpu": "test", "cores": 2, "torch": "x", "capability": "x"})
     assert {name: ok for name, _, ok in rows}["batched evaluation K=8 >= 3x today"] is True
     assert "K=8: today 2000  W=20 6400 (3.20 x)" in text
+
+
+def test_study_slice_plans_one_task_of_the_paper_profile_as_reduced():
+    import argparse
+
+    import study_slice
+
+    from qarl_bench.suite.resolve import resolve_file
+
+    args = argparse.Namespace(seeds=2, iterations=2, episodes=10, points=2, algorithms=["sac", "qarl"])
+    plan = resolve_file(study_slice.SUITE, "paper", overrides=study_slice.slice_overrides(args))
+    assert {t.env_id for t in plan.trials} == {"cheetah-run"}
+    assert sorted({t.algorithm_label for t in plan.trials}) == ["qarl", "sac"]
+    assert len(plan.trials) == 4 and {t.budget["iterations"] for t in plan.trials} == {2}
+    t = plan.trials[0]
+    assert t.evaluation["episodes"] == 10 and t.evaluation["deterministic"] is False  # the paper's
+    assert all(p.points == 2 for p in t.environment.robustness.values())
