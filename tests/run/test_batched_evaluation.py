@@ -7,10 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qarl_bench.run.evaluation import EvaluationConfig, evaluate
+from qarl_bench.registry import build_registry
+from qarl_bench.run.evaluation import evaluate
 from qarl_bench.run.rollout import batched, run_episodes_batched
 from qarl_bench.run.worker import build_agent
 from qarl_bench.suite.resolve import resolve_file
+from qarl_bench.suite.schema import EvaluationConfig
 
 WIDTH = 6  # >= 5: a (1, W, 256) product's rows differ from W one-row products here
 
@@ -28,7 +30,7 @@ def group(tmp_path_factory):
     path = tmp_path_factory.mktemp("suite") / "suite.yaml"
     path.write_text(SUITE)
     plan = resolve_file(path)
-    agent, make_env, _ = build_agent(plan.trials)
+    agent, make_env, _ = build_agent(plan.trials, registry=build_registry())
     envs = [[make_env() for _ in range(WIDTH)] for _ in range(2)]
     yield agent, make_env, plan.trials[0].environment, envs
     for row in envs:
@@ -87,7 +89,7 @@ def test_a_seed_plays_the_same_alone_and_in_a_seed_batch(group, deterministic, t
     agent, make_env, _, envs = group
     path = tmp_path / "suite.yaml"
     path.write_text(SUITE)
-    alone, _, _ = build_agent(resolve_file(path).trials[:1])  # seed 0 of the group, K = 1
+    alone, _, _ = build_agent(resolve_file(path).trials[:1], registry=build_registry())  # seed 0 of the group, K = 1
     seeds = np.array([[11, 12, 13]])
     one = run_episodes_batched(envs[:1], alone.protagonist(), alone.adversary(), seeds, WIDTH,
                                deterministic)
