@@ -89,7 +89,8 @@ def test_a_seed_plays_the_same_alone_and_in_a_seed_batch(group, deterministic, t
     agent, make_env, _, envs = group
     path = tmp_path / "suite.yaml"
     path.write_text(SUITE)
-    alone, _, _ = build_agent(resolve_file(path).trials[:1], registry=build_registry())  # seed 0 of the group, K = 1
+    alone, _, _ = build_agent(resolve_file(path).trials[:1],  # seed 0 of the group, K = 1
+                              registry=build_registry())
     seeds = np.array([[11, 12, 13]])
     one = run_episodes_batched(envs[:1], alone.protagonist(), alone.adversary(), seeds, WIDTH,
                                deterministic)
