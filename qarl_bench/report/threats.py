@@ -69,7 +69,7 @@ def estimates(ctx: ReportContext):
     for task, alg, trained, trials in cells(ctx):
         ivs = []
         for title, kind, point in columns:
-            scores = np.array([[_score(ctx, t, kind, point) for t in trials]])
+            scores = np.array([[_score(ctx, t, kind, point)] for t in trials])  # (seeds, 1 task)
             ivs.append(ctx.interval(scores, ctx.metric, "threats", task, alg, trained, title))
         out.append((task, alg, trained, len(trials), ivs))
     return out, columns

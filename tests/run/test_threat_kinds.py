@@ -2,10 +2,13 @@
 mates, and a lost seed resumes from its checkpoint to the same numbers; ``evaluation.threats``
 stores one random and one best-response row per listed kind."""
 
+import json
+import re
 import sqlite3
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 SMALL = "{hidden: [16, 16], batch_size: 10, learning_starts: 15, actor_starts: 20}"
@@ -76,6 +79,14 @@ def test_batch_independence_and_exact_resume(tmp_path, kind):
         text = (tmp_path / "report" / "index.md").read_text()
         assert "## Threat models" in text
         assert "| cartpole/swingup | rarl | force | 2 |" in text
+        # each cell's bracket is the range over the seeds (scores shaped seeds x one task): the two
+        # seeds' nominal returns differ, so their range does too
+        row = next(line for line in text.splitlines() if line.startswith("| cartpole/swingup | rarl |"))
+        low, high = (float(x) for x in re.search(r"\(([-0-9.e+]+) to ([-0-9.e+]+)\)", row).groups())
+        nominal = [float(np.mean(json.loads(r[5]))) for r in evals if r[1] == "nominal"]
+        assert len(nominal) == 2 and nominal[0] != nominal[1]
+        assert low < high and low == pytest.approx(min(nominal), rel=0.01, abs=1e-3)
+        assert high == pytest.approx(max(nominal), rel=0.01, abs=1e-3)
         assert "observation: best response" in text
     else:
         assert threat_rows == []
