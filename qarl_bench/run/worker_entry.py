@@ -45,10 +45,10 @@ def serve(conn, driver: int, watched: bool = False) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # stop() ends it quietly, even when forked from a CLI
     if not watched:
         watch_parent(driver)
-    from qarl_bench.registry import build_registry
+    from qarl_bench.run.worker import process_registry
 
-    with contextlib.suppress(Exception):  # load the plugins while idle; a failure recurs in the group
-        build_registry()
+    with contextlib.suppress(Exception):  # build the process's registry while idle (cached: the
+        process_registry()                 # groups reuse it); a failure recurs in the group
     try:
         work = conn.recv()  # ``run_group`` as the driver's executor was given it (a module function)
     except (EOFError, OSError):
